@@ -1,3 +1,11 @@
-"""cvq: Continuous Valued Q-learning (Takahashi, Takeda and Asada, 1999)."""
-from cvq import _core
-__version__ = _core.__version__
+"""cvq: Continuous Valued Q-learning (Takahashi, Takeda and Asada, 1999).
+
+The learners live in a Rust core (``cvq._core``): ``Grid`` (representative states and
+actions, contribution values, eq. 2-4), ``ContinuousQ`` (the paper's method, eq. 5-9),
+``TabularQ`` (standard Q-learning, eq. 1) and ``UpdateTiming`` (the time to update, sec. 3.3).
+Importing cvq registers the gymnasium environment ``cvq/BallChase-v0``.
+"""
+from cvq._core import ContinuousQ, Grid, QLearner, TabularQ, __version__
+from cvq._persist import load
+
+__all__ = ["ContinuousQ", "Grid", "QLearner", "TabularQ", "load", "__version__"]

@@ -1,0 +1,373 @@
+"""A continuous valued Q-learning agent for any gymnasium task with Box spaces.
+
+The agent owns a learner from the Rust core (:class:`cvq.ContinuousQ`, paper eq. 2-9, or
+:class:`cvq.TabularQ`, eq. 1) on grids built from the spaces, and, for online learning, the
+update timing of section 3.3 (:class:`cvq.UpdateTiming`). It implements no learning equation
+itself.
+
+Example::
+
+    import gymnasium as gym
+    import cvq
+
+    env = gym.make("Pendulum-v1")
+    agent = cvq.Agent(env.observation_space, env.action_space, state_num=9, action_num=5,
+                      gamma=0.95, timing=False, seed=0)
+    data = cvq.data.collect(env, 50_000, seed=0, timing=False)   # random exploration
+    agent.fit(data)                                              # offline replay
+    obs, _ = env.reset(seed=1)
+    action = agent.act(obs)                                      # greedy, eq. 6-7
+
+Online learning (the paper's loop)::
+
+    obs, _ = env.reset(seed=0)
+    for t in range(10_000):
+        action = agent.act(obs, explore=True)       # held until the next update time
+        next_obs, r, term, trunc, _ = env.step(action)
+        agent.observe(obs, action, r, next_obs, term, trunc)
+        obs = env.reset()[0] if term or trunc else next_obs
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Any, Dict, Optional, Sequence, Union
+
+import numpy as np
+
+from cvq import _core
+from cvq.data import Dataset, Segmenter
+
+__all__ = ["Agent", "AGENT_FORMAT", "AGENT_VERSION"]
+
+AGENT_FORMAT = "cvq-agent"
+AGENT_VERSION = 1
+
+_METHODS = ("cvq", "tabular")
+
+
+def _bounds(space, low, high, what: str):
+    """Bounds of a gymnasium Box (or explicit low/high) as flat float64 arrays."""
+    try:
+        from gymnasium import spaces
+    except ImportError:  # pragma: no cover - gymnasium is a dependency
+        spaces = None
+    if low is None or high is None:
+        if spaces is not None and not isinstance(space, spaces.Box):
+            raise ValueError(
+                f"{what}: cvq.Agent needs a gymnasium Box space (continuous values), got "
+                f"{type(space).__name__}: {space!r}. Wrap the environment (e.g. "
+                f"gymnasium.wrappers.FlattenObservation) or pass {what}_low/{what}_high.")
+        if len(space.shape) != 1:
+            raise ValueError(f"{what}: cvq.Agent needs a flat (1-D) Box space, got shape "
+                             f"{space.shape}; flatten it first (gymnasium.wrappers.FlattenObservation).")
+    space_low = None if space is None else np.asarray(space.low, dtype=np.float64).reshape(-1)
+    space_high = None if space is None else np.asarray(space.high, dtype=np.float64).reshape(-1)
+    lo = space_low if low is None else np.asarray(low, dtype=np.float64).reshape(-1)
+    hi = space_high if high is None else np.asarray(high, dtype=np.float64).reshape(-1)
+    if space_low is not None:
+        lo = np.broadcast_to(lo, space_low.shape).astype(np.float64)
+        hi = np.broadcast_to(hi, space_low.shape).astype(np.float64)
+    bad = ~(np.isfinite(lo) & np.isfinite(hi))
+    if bad.any():
+        axes = np.flatnonzero(bad).tolist()
+        raise ValueError(
+            f"{what}: the Box space is unbounded on axes {axes} (low {lo.tolist()}, high "
+            f"{hi.tolist()}); a grid needs finite bounds: pass {what}_low=... and {what}_high=... "
+            f"to cvq.Agent (inputs outside them are clamped to the box).")
+    if not (hi > lo).all():
+        raise ValueError(f"{what}: need high > low on every axis, got low {lo.tolist()}, high {hi.tolist()}")
+    return lo, hi
+
+
+def _nums(num, ndim: int, what: str):
+    arr = np.asarray(num).reshape(-1)
+    if arr.size == 1:
+        arr = np.repeat(arr, ndim)
+    if arr.size != ndim:
+        raise ValueError(f"{what}: expected one number or {ndim} numbers (one per axis), got {num!r}")
+    if not np.all(np.asarray(arr) == np.round(arr)) or (arr < 2).any():
+        raise ValueError(f"{what}: every axis needs an integer number of points >= 2, got {num!r}")
+    return [int(a) for a in arr]
+
+
+class Agent:
+    """Q-learning agent on a regular grid over a gymnasium ``Box`` observation and action space.
+
+    Parameters
+    ----------
+    observation_space, action_space
+        gymnasium ``Box`` spaces (1-D). Unbounded axes need ``observation_low``/``observation_high``
+        (or ``action_low``/``action_high``); otherwise ValueError.
+    state_num, action_num
+        Representative points per axis (an int for all axes or one per axis), the paper's 9 and 5.
+    method
+        ``"cvq"``: :class:`cvq.ContinuousQ` (continuous valued Q-learning, eq. 2-9);
+        ``"tabular"``: :class:`cvq.TabularQ` (standard Q-learning on the nearest vertices, eq. 1).
+    alpha, gamma
+        Learning rate and discount factor (paper: 0.2 and 0.9). ``gamma`` discounts once per
+        experience, i.e. once per update interval.
+    seed
+        Seeds the learner's random actions and the exploration coin; same seed, same run.
+    timing
+        Online learning (:meth:`observe`): ``True`` updates at the paper's update times
+        (section 3.3, :class:`cvq.UpdateTiming` with ``timeout`` and ``hysteresis``) and holds the
+        action chosen at the start of an interval until the next update; ``False`` updates on
+        every step and chooses a new action every step.
+    timeout, hysteresis, same_vertex
+        Passed to :class:`cvq.UpdateTiming` (frames without an update before one is forced; how
+        far the dominant contribution must fall below its maximum to count as a peak; whether a
+        peak at the vertex of the last update counts).
+    observation_low, observation_high, action_low, action_high
+        Override the spaces' bounds for the grids.
+
+    Rewards inside an update interval are **summed** (not discounted per frame): the interval
+    is one decision step, discounted once by ``gamma`` (see :mod:`cvq.data`).
+    """
+
+    def __init__(self, observation_space=None, action_space=None, state_num: Union[int, Sequence[int]] = 9,
+                 action_num: Union[int, Sequence[int]] = 5, method: str = "cvq", alpha: float = 0.2,
+                 gamma: float = 0.9, seed: Optional[int] = None, timing: bool = True, timeout: int = 30,
+                 hysteresis: float = 0.01, same_vertex: bool = False, *, observation_low=None,
+                 observation_high=None, action_low=None, action_high=None):
+        if method not in _METHODS:
+            raise ValueError(f"method must be one of {_METHODS}, got {method!r}")
+        if observation_space is None and (observation_low is None or observation_high is None):
+            raise ValueError("observation_space is required (or observation_low and observation_high)")
+        if action_space is None and (action_low is None or action_high is None):
+            raise ValueError("action_space is required (or action_low and action_high)")
+        s_lo, s_hi = _bounds(observation_space, observation_low, observation_high, "observation")
+        a_lo, a_hi = _bounds(action_space, action_low, action_high, "action")
+        if int(timeout) < 1:
+            raise ValueError(f"timeout must be >= 1 frame, got {timeout}")
+        self.method = method
+        self.seed = seed
+        self.timing = bool(timing)
+        self.timeout = int(timeout)
+        self.hysteresis = float(hysteresis)
+        self.same_vertex = bool(same_vertex)
+        self.observation_space = observation_space
+        self.action_space = action_space
+        self.state_num = _nums(state_num, len(s_lo), "state_num")
+        self.action_num = _nums(action_num, len(a_lo), "action_num")
+        state_grid = _core.Grid(s_lo, s_hi, self.state_num)
+        action_grid = _core.Grid(a_lo, a_hi, self.action_num)
+        cls = _core.ContinuousQ if method == "cvq" else _core.TabularQ
+        self.learner = cls(state_grid, action_grid, alpha=alpha, gamma=gamma, seed=seed)
+        self._rng = np.random.default_rng(seed)
+        self._segmenter = self._make_segmenter()
+        self.history: Dict[str, Any] = {}
+
+    # -- construction helpers -------------------------------------------------------------
+    def _make_segmenter(self) -> Segmenter:
+        if not self.timing:
+            return Segmenter(None)
+        return Segmenter(_core.UpdateTiming(self.state_grid, timeout=self.timeout,
+                                            hysteresis=self.hysteresis, same_vertex=self.same_vertex))
+
+    @property
+    def state_grid(self):
+        return self.learner.state_grid
+
+    @property
+    def action_grid(self):
+        return self.learner.action_grid
+
+    @property
+    def alpha(self) -> float:
+        return self.learner.alpha
+
+    @property
+    def gamma(self) -> float:
+        return self.learner.gamma
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.learner.q
+
+    def __repr__(self) -> str:
+        return (f"Agent(method={self.method!r}, state_num={self.state_num}, action_num={self.action_num}, "
+                f"alpha={self.alpha}, gamma={self.gamma}, timing={self.timing})")
+
+    def _dtype(self):
+        return getattr(self.action_space, "dtype", np.float32) or np.float32
+
+    # -- acting -------------------------------------------------------------------------
+    def act(self, obs, explore: Union[bool, float] = False) -> np.ndarray:
+        """Action for observation ``obs``.
+
+        ``explore=False``: the greedy action (eq. 6-7 for ``cvq``: the contribution-weighted
+        mix of the representative states' best representative actions; for ``tabular`` the
+        nearest state's best representative action). ``explore=True``: a uniformly random action
+        (the paper's exploration). A float in [0, 1] is the probability of a random action
+        (epsilon-greedy).
+
+        While an online update interval is open (``timing=True`` and :meth:`observe` called
+        since the last update time), the action chosen at the start of the interval is returned
+        again: the action is held until the next update time. Without :meth:`observe` calls
+        (pure evaluation) a fresh action is chosen on every call.
+        """
+        if self._segmenter.holding and self.timing:
+            a = self._segmenter.held_action
+        else:
+            eps = float(explore)
+            if not 0.0 <= eps <= 1.0:
+                raise ValueError(f"explore must be a bool or a probability in [0, 1], got {explore!r}")
+            if eps > 0.0 and (eps >= 1.0 or self._rng.random() < eps):
+                a = np.asarray(self.learner.random_action(), dtype=np.float64)
+            else:
+                a = np.asarray(self.learner.greedy_action(np.asarray(obs, dtype=np.float64).reshape(-1)))
+        return a.astype(self._dtype())
+
+    def greedy(self, obs_batch) -> np.ndarray:
+        """Greedy actions for a batch of observations (B, n) -> (B, m)."""
+        return np.asarray(self.learner.greedy_action(np.atleast_2d(np.asarray(obs_batch, dtype=np.float64))))
+
+    # -- online learning --------------------------------------------------------------------
+    def observe(self, obs, action, reward, next_obs, terminated: bool, truncated: bool = False) -> Optional[float]:
+        """Record one environment step; update the learner when an update time is reached.
+
+        With ``timing=True`` the experience is (x at the last update, the action held since,
+        the sum of the rewards since, x now, terminated), and an update happens at the update
+        times of :class:`cvq.UpdateTiming` (a peak of the dominant contribution value, a
+        timeout, or the episode's end). With ``timing=False`` every step is an experience.
+        A ``truncated`` step ends the interval without marking it terminal (the learner
+        bootstraps). Returns the TD error of the update, or None when no update happened.
+        """
+        exp = self._segmenter.step(obs, action, reward, next_obs, terminated, truncated)
+        if exp is None:
+            return None
+        x0, u, r, x1, term = exp
+        return float(self.learner.update(x0, u, r, x1, term))
+
+    def end_episode(self) -> None:
+        """Drop the open interval without learning from it (e.g. after an external reset)."""
+        self._segmenter.reset()
+
+    # -- offline learning -----------------------------------------------------------------
+    def fit(self, data, *, max_sweeps: int = 200, patience: int = 5, min_sweeps: int = 1,
+            shuffle: Optional[int] = None, until_stable: bool = True, progress: bool = False) -> Dict[str, Any]:
+        """Replay a fixed data set offline until the greedy policy stops changing.
+
+        ``data``: a :class:`cvq.data.Dataset`, or a tuple ``(X, U, R, X_next, terminal)``.
+        One sweep is one pass over the data set (the core's ``fit(..., epochs=1)``), in the
+        recorded order when ``shuffle`` is None, else in a permutation seeded by ``shuffle + sweep``.
+        After each sweep the policy snapshot ``greedy_indices()`` (the best representative
+        action of every representative state) is compared with the previous one; training stops
+        once it has not changed for ``patience`` consecutive sweeps (``until_stable``), or after
+        ``max_sweeps``. Returns (and stores in ``self.history``) a dict with ``sweeps``,
+        ``converged``, ``td`` (mean |TD error| per sweep) and ``changed`` (representative states
+        whose best action changed, per sweep).
+        """
+        if isinstance(data, Dataset):
+            X, U, R, XN, T = data.arrays()
+        else:
+            try:
+                X, U, R, XN, T = data
+            except (TypeError, ValueError):
+                raise ValueError("fit: data must be a cvq.data.Dataset or a tuple (X, U, R, X_next, terminal)") from None
+        X = np.asarray(X, dtype=np.float64)
+        if len(X) == 0:
+            raise ValueError("fit: the data set is empty")
+        if max_sweeps < 1 or patience < 1:
+            raise ValueError("fit: max_sweeps and patience must be >= 1")
+        prev = np.asarray(self.learner.greedy_indices()).copy()
+        td, changed = [], []
+        stable = 0
+        converged = False
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+            bar = tqdm(total=max_sweeps, desc=f"fit {self.method}", unit="sweep", leave=False)
+        try:
+            for sweep in range(max_sweeps):
+                sh = None if shuffle is None else int(shuffle) + sweep
+                err = self.learner.fit(X, U, R, XN, T, epochs=1, shuffle=sh)
+                td.append(float(np.asarray(err).reshape(-1)[-1]))
+                cur = np.asarray(self.learner.greedy_indices())
+                n_changed = int((cur != prev).sum())
+                changed.append(n_changed)
+                prev = cur.copy()
+                stable = stable + 1 if n_changed == 0 else 0
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(changed=n_changed, td=f"{td[-1]:.4f}")
+                if until_stable and stable >= patience and sweep + 1 >= min_sweeps:
+                    converged = True
+                    break
+        finally:
+            if bar is not None:
+                bar.close()
+        self.history = {"sweeps": len(td), "converged": converged, "td": td, "changed": changed,
+                        "patience": patience}
+        return self.history
+
+    # -- persistence ------------------------------------------------------------------------
+    def save(self, path: Union[str, Path]) -> Path:
+        """Save the agent (its learner in the core's own format plus the agent's settings) as one
+        ``.npz`` file. The spaces are not stored; :meth:`load` rebuilds the agent from the grids.
+        """
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        with tempfile.TemporaryDirectory() as tmp:
+            lp = os.path.join(tmp, "learner.npz")
+            self.learner.save(lp)
+            learner_bytes = Path(lp).read_bytes()
+        settings = {"method": self.method, "seed": self.seed, "timing": self.timing,
+                    "timeout": self.timeout, "hysteresis": self.hysteresis,
+                    "same_vertex": self.same_vertex, "state_num": self.state_num,
+                    "action_num": self.action_num, "history": self.history}
+        with open(path, "wb") as f:
+            np.savez(f, format=np.array(AGENT_FORMAT), version=np.array(AGENT_VERSION),
+                     settings=np.array(json.dumps(settings)),
+                     learner=np.frombuffer(learner_bytes, dtype=np.uint8))
+        return path
+
+    @classmethod
+    def load(cls, path: Union[str, Path], observation_space=None, action_space=None) -> "Agent":
+        """Load an agent written by :meth:`save` (ValueError for foreign or damaged files)."""
+        path = Path(path)
+        try:
+            z = np.load(path, allow_pickle=False)
+        except FileNotFoundError:
+            raise
+        except (zipfile.BadZipFile, ValueError, OSError, EOFError) as e:
+            raise ValueError(f"{path}: not a cvq agent file: {e}") from None
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise ValueError(f"{path}: not a cvq agent file (a bare .npy array)")
+        with z:
+            if "format" not in z.files or str(z["format"]) != AGENT_FORMAT:
+                raise ValueError(f"{path}: not a cvq agent file (no '{AGENT_FORMAT}' format tag)")
+            version = int(z["version"]) if "version" in z.files else -1
+            if version != AGENT_VERSION:
+                raise ValueError(f"{path}: cvq agent format version {version} is not supported")
+            try:
+                settings = json.loads(str(z["settings"]))
+                learner_bytes = z["learner"].tobytes()
+            except (KeyError, zipfile.BadZipFile, ValueError, OSError, EOFError) as e:
+                raise ValueError(f"{path}: damaged cvq agent file: {e}") from None
+        lcls = _core.ContinuousQ if settings["method"] == "cvq" else _core.TabularQ
+        with tempfile.TemporaryDirectory() as tmp:
+            lp = os.path.join(tmp, "learner.npz")
+            Path(lp).write_bytes(learner_bytes)
+            learner = lcls.load(lp)
+        self = cls.__new__(cls)
+        self.method = settings["method"]
+        self.seed = settings["seed"]
+        self.timing = settings["timing"]
+        self.timeout = settings["timeout"]
+        self.hysteresis = settings["hysteresis"]
+        self.same_vertex = settings["same_vertex"]
+        self.state_num = settings["state_num"]
+        self.action_num = settings["action_num"]
+        self.history = settings.get("history", {})
+        self.observation_space = observation_space
+        self.action_space = action_space
+        self.learner = learner
+        self._rng = np.random.default_rng(self.seed)
+        self._segmenter = self._make_segmenter()
+        return self

@@ -1,0 +1,280 @@
+"""Experience data: segmenting a frame stream at the paper's update times, random-action
+collection, and the :class:`Dataset` file format.
+
+An *experience* (paper, section 3.3) is one interval between two update times::
+
+    (x at the last update, the action held since then, the reward accumulated, x now, terminal)
+
+:class:`Segmenter` turns the per-frame loop of a gymnasium environment into such experiences;
+:func:`collect` drives an environment with random actions held until the next update time (the
+paper's exploration) and returns a :class:`Dataset`; ``Dataset.save``/``Dataset.load`` store it
+as a ``.npz`` file with a format tag and version.
+
+Reward over an interval: the **sum** of the per-frame rewards, not discounted inside the
+interval. The learner discounts by ``gamma`` once per experience (paper: eq. 9 with a fixed
+``gamma``), i.e. one interval is one decision step. For BallChase-v0 the only non-zero reward
+arrives on the terminal goal frame, so sum and frame-discounted sum differ only by that factor.
+"""
+from __future__ import annotations
+
+import json
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, Optional, Tuple, Union
+
+import numpy as np
+
+from cvq import _core
+
+__all__ = ["Dataset", "Segmenter", "collect", "DATASET_FORMAT", "DATASET_VERSION"]
+
+DATASET_FORMAT = "cvq-dataset"
+DATASET_VERSION = 1
+
+Experience = Tuple[np.ndarray, np.ndarray, float, np.ndarray, bool]
+
+
+class Segmenter:
+    """Cut a stream of frames into experiences at the update times of :class:`cvq.UpdateTiming`.
+
+    Feed it every frame with :meth:`step`. With ``timing=None`` every frame is one experience
+    (the standard "update every step"). The first frame of an interval fixes the interval's start
+    state and its action; the action passed on later frames of the interval is ignored, since
+    the caller is expected to hold it (see :attr:`holding`).
+
+    Episode end: a ``terminated`` frame closes the interval as terminal (no bootstrap); a
+    ``truncated`` frame (time limit) closes it as non-terminal, so the learner still bootstraps
+    from the last state. Either way the next frame opens a new interval and re-anchors the timing.
+    """
+
+    def __init__(self, timing: Optional[Any] = None):
+        self.timing = timing
+        self._x0: Optional[np.ndarray] = None
+        self._u: Optional[np.ndarray] = None
+        self._r = 0.0
+        self._new_episode = True
+        self.last_reason: Optional[str] = None
+
+    @property
+    def holding(self) -> bool:
+        """True while an interval is open, i.e. the action of :attr:`held_action` must be held."""
+        return self._x0 is not None
+
+    @property
+    def held_action(self) -> Optional[np.ndarray]:
+        return None if self._u is None else self._u.copy()
+
+    def reset(self) -> None:
+        """Forget any open interval (start of a new episode: the timing re-anchors on the next frame)."""
+        self._x0 = None
+        self._u = None
+        self._r = 0.0
+        self._new_episode = True
+
+    def step(self, obs, action, reward, next_obs, terminated: bool, truncated: bool) -> Optional[Experience]:
+        """Record one frame; return an experience when an update time is reached, else None."""
+        next_obs = np.asarray(next_obs, dtype=np.float64).reshape(-1)
+        if self._x0 is None:
+            self._x0 = np.asarray(obs, dtype=np.float64).reshape(-1).copy()
+            self._u = np.asarray(action, dtype=np.float64).reshape(-1).copy()
+            self._r = 0.0
+            if self.timing is not None and self._new_episode:
+                self.timing.reset(self._x0)
+            self._new_episode = False
+        self._r += float(reward)
+        end = bool(terminated) or bool(truncated)
+        if self.timing is None:
+            fire = True
+            self.last_reason = "terminal" if end else "step"
+        else:
+            fire = bool(self.timing.step(next_obs, terminal=end))
+            self.last_reason = self.timing.reason
+        if not fire:
+            return None
+        exp = (self._x0, self._u, self._r, next_obs.copy(), bool(terminated))
+        if end:
+            self.reset()
+        else:
+            # The timing re-anchors itself at next_obs; the next interval starts there.
+            self._x0 = None
+            self._u = None
+            self._r = 0.0
+        return exp
+
+
+@dataclass
+class Dataset:
+    """A set of experiences ``(x, u, r, x_next, terminal)`` with the episode each came from.
+
+    Arrays: ``x`` (K, n) float64, ``u`` (K, m) float64, ``r`` (K,) float64, ``x_next`` (K, n)
+    float64, ``terminal`` (K,) bool, ``episode`` (K,) int64. ``meta`` is a JSON-able dict
+    (seed, environment, timing parameters, frame and episode counts, ...).
+    """
+
+    x: np.ndarray
+    u: np.ndarray
+    r: np.ndarray
+    x_next: np.ndarray
+    terminal: np.ndarray
+    episode: np.ndarray
+    meta: Dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.x = np.asarray(self.x, dtype=np.float64)
+        self.u = np.asarray(self.u, dtype=np.float64)
+        self.r = np.asarray(self.r, dtype=np.float64).reshape(-1)
+        self.x_next = np.asarray(self.x_next, dtype=np.float64)
+        self.terminal = np.asarray(self.terminal, dtype=bool).reshape(-1)
+        self.episode = np.asarray(self.episode, dtype=np.int64).reshape(-1)
+        k = len(self.r)
+        if self.x.ndim != 2 or self.x_next.shape != self.x.shape or len(self.x) != k:
+            raise ValueError(f"Dataset: x and x_next must both be (K, n) with K = len(r) = {k}; "
+                             f"got {self.x.shape} and {self.x_next.shape}")
+        if self.u.ndim != 2 or len(self.u) != k:
+            raise ValueError(f"Dataset: u must be (K, m) with K = {k}; got {self.u.shape}")
+        if len(self.terminal) != k or len(self.episode) != k:
+            raise ValueError(f"Dataset: terminal and episode must have length {k}")
+
+    def __len__(self) -> int:
+        return len(self.r)
+
+    def arrays(self):
+        """``(x, u, r, x_next, terminal)``, the arguments of the learners' ``fit``."""
+        return self.x, self.u, self.r, self.x_next, self.terminal
+
+    def __repr__(self) -> str:
+        return (f"Dataset({len(self)} experiences, state dim {self.x.shape[1]}, action dim "
+                f"{self.u.shape[1]}, {int(self.terminal.sum())} terminal, "
+                f"{len(np.unique(self.episode))} episodes)")
+
+    def save(self, path: Union[str, Path]) -> Path:
+        """Write to ``path`` (a ``.npz`` file; the suffix is added if missing). Returns the path."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        with open(path, "wb") as f:
+            np.savez_compressed(
+                f, format=np.array(DATASET_FORMAT), version=np.array(DATASET_VERSION),
+                x=self.x, u=self.u, r=self.r, x_next=self.x_next, terminal=self.terminal,
+                episode=self.episode, meta=np.array(json.dumps(self.meta)))
+        return path
+
+    @classmethod
+    def load(cls, path: Union[str, Path]) -> "Dataset":
+        """Read a file written by :meth:`save`. Raises ValueError for foreign or damaged files."""
+        path = Path(path)
+        try:
+            z = np.load(path, allow_pickle=False)
+        except FileNotFoundError:
+            raise
+        except (zipfile.BadZipFile, ValueError, OSError, EOFError) as e:
+            raise ValueError(f"{path}: not a cvq data set file (.npz): {e}") from None
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise ValueError(f"{path}: not a cvq data set file (a bare .npy array, not a .npz archive)")
+        with z:
+            keys = set(z.files)
+            if "format" not in keys or str(z["format"]) != DATASET_FORMAT:
+                raise ValueError(f"{path}: not a cvq data set file (no '{DATASET_FORMAT}' format tag)")
+            version = int(z["version"]) if "version" in keys else -1
+            if version != DATASET_VERSION:
+                raise ValueError(f"{path}: cvq data set format version {version} is not supported "
+                                 f"(this cvq reads version {DATASET_VERSION})")
+            need = ["x", "u", "r", "x_next", "terminal", "episode", "meta"]
+            missing = [k for k in need if k not in keys]
+            if missing:
+                raise ValueError(f"{path}: damaged cvq data set file, missing {missing}")
+            try:
+                arrays = {k: z[k] for k in need}
+            except (zipfile.BadZipFile, ValueError, OSError, EOFError) as e:
+                raise ValueError(f"{path}: damaged cvq data set file: {e}") from None
+        meta = json.loads(str(arrays.pop("meta")))
+        return cls(meta=meta, **arrays)
+
+
+def _box_bounds(space, what: str):
+    low = np.asarray(getattr(space, "low", None), dtype=np.float64)
+    high = np.asarray(getattr(space, "high", None), dtype=np.float64)
+    if low.ndim == 0 or low.size == 0:
+        raise ValueError(f"{what}: expected a gymnasium Box space, got {space!r}")
+    return low.reshape(-1), high.reshape(-1)
+
+
+def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: bool = True,
+            timeout: int = 30, hysteresis: float = 0.01, same_vertex: bool = False,
+            reset_options: Optional[dict] = None, progress: bool = True,
+            desc: str = "collect") -> Dataset:
+    """Drive ``env`` for ``frames`` frames with uniformly random actions, each held until the next
+    update time (paper, section 3.3: ``cvq.UpdateTiming`` on ``state_grid``), and return the
+    experiences.
+
+    Episodes restart whenever the environment terminates (goal, ball lost) or truncates (time
+    limit). The first reset uses ``seed``, later resets continue the env's own seeded generator,
+    and the actions come from ``numpy.random.default_rng(seed)``: the same seed gives the same
+    data set. ``timing=False`` records every frame as an experience (a new random action each
+    frame). Experiences of the interval still open when the frame budget runs out are dropped.
+    """
+    if frames < 1:
+        raise ValueError(f"frames must be >= 1, got {frames}")
+    low, high = _box_bounds(env.action_space, "env.action_space")
+    if timing:
+        if state_grid is None:
+            raise ValueError("collect: timing=True needs the state_grid the update timing works on")
+        seg = Segmenter(_core.UpdateTiming(state_grid, timeout=timeout, hysteresis=hysteresis,
+                                           same_vertex=same_vertex))
+    else:
+        seg = Segmenter(None)
+    rng = np.random.default_rng(seed)
+    xs, us, rs, xns, ts, eps = [], [], [], [], [], []
+    reasons: Dict[str, int] = {}
+    episode = 0
+    n_goal = n_lost = n_trunc = 0
+    obs, info = env.reset(seed=seed, options=reset_options)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=frames, desc=desc, unit="frame", mininterval=0.5, leave=False)
+    try:
+        for t in range(frames):
+            if seg.holding:
+                action = seg.held_action
+            else:
+                action = rng.uniform(low, high)
+            next_obs, reward, terminated, truncated, info = env.step(action.astype(np.float32))
+            exp = seg.step(obs, action, reward, next_obs, terminated, truncated)
+            if exp is not None:
+                x0, u, r, x1, term = exp
+                xs.append(x0); us.append(u); rs.append(r); xns.append(x1); ts.append(term); eps.append(episode)
+                reasons[seg.last_reason or "?"] = reasons.get(seg.last_reason or "?", 0) + 1
+            if terminated or truncated:
+                if info.get("goal_reached"):
+                    n_goal += 1
+                elif info.get("ball_lost"):
+                    n_lost += 1
+                elif truncated:
+                    n_trunc += 1
+                episode += 1
+                seg.reset()
+                obs, info = env.reset(options=reset_options)
+            else:
+                obs = next_obs
+            if bar is not None and (t % 256 == 0 or t == frames - 1):
+                bar.n = t + 1
+                bar.refresh()
+    finally:
+        if bar is not None:
+            bar.close()
+    n = int(np.prod(np.shape(env.observation_space.low))) if hasattr(env.observation_space, "low") else 0
+    m = len(low)
+    meta = {
+        "seed": int(seed), "frames": int(frames), "episodes_started": int(episode + 1),
+        "episodes_goal": n_goal, "episodes_ball_lost": n_lost, "episodes_truncated": n_trunc,
+        "timing": bool(timing), "timeout": int(timeout), "hysteresis": float(hysteresis),
+        "same_vertex": bool(same_vertex), "fire_reasons": reasons,
+        "env_id": getattr(getattr(env, "spec", None), "id", None),
+    }
+    if not xs:
+        return Dataset(np.zeros((0, n)), np.zeros((0, m)), np.zeros(0), np.zeros((0, n)),
+                       np.zeros(0, bool), np.zeros(0, np.int64), meta)
+    return Dataset(np.array(xs), np.array(us), np.array(rs), np.array(xns), np.array(ts),
+                   np.array(eps, dtype=np.int64), meta)

@@ -1,0 +1,461 @@
+"""cvq/BallChase-v0: the vision-guided ball-chasing robot of the paper's section 4.1."""
+from __future__ import annotations
+
+import math
+import time
+from importlib import resources
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+import pybullet
+from gymnasium import spaces
+from numpy.typing import NDArray
+from pybullet_utils.bullet_client import BulletClient
+
+from cvq.camera import BallImage, CameraModel, segment_ball
+
+__all__ = ["BallChaseEnv"]
+
+_ASSETS = resources.files("cvq.envs") / "assets"
+_CAMERA_MODES = ("render", "analytic")
+_OBSERVATIONS = ("centroid", "image", "both")
+
+
+class BallChaseEnv(gym.Env):
+    """
+    ## Description
+
+    The ball-chasing task of Takahashi, Takeda and Asada (1999), section 4.1, on pybullet. A
+    two-wheeled differential-drive ("power wheeled steering") robot with two frictionless
+    ball casters carries a camera tilted down 23.5 degrees. The learner sees only the
+    centroid of the orange ball in the 256 x 220 camera image and sends two wheel torques; the
+    goal is the ball at the image centre (128, 110), which is the ball about 0.5 m straight
+    ahead. The robot's dynamics (masses, motor model, friction) are unknown to the learner.
+
+    Camera geometry (see `cvq.camera`): the paper's visual angles of 35 (horizontal) and 30
+    (vertical) degrees are read as *half*-angles, because read as full angles a ball 3 m away
+    could not be in view while a ball 0.5 m away is at the centre. The optical centre sits
+    straight above the robot's centre at 0.327 m, the height at which the optical axis meets
+    the centre of a ball (radius 0.11 m) 0.5 m ahead. Focal lengths are 182.8 px
+    (horizontal) and 190.5 px (vertical), principal point (128, 110). A ball straight ahead
+    is fully in view from 0.36 m (its image then touches the bottom edge) to beyond 10 m;
+    at 3 m its centroid is at y = 42 px and it is about 14 px wide.
+
+    Dynamics: a camera frame every 1/30 s with 8 physics sub-steps of 1/240 s in between.
+    Each wheel is driven by a DC motor under torque control (pybullet's default velocity
+    motors are switched off): torque = stall_torque * (action - omega / omega_no_load) minus
+    a small Coulomb friction, so the speed saturates at about 0.6 m/s straight ahead (3 m in
+    about 5 s) with a time constant near 0.2 s, and the robot spins in place at about
+    4 rad/s. The ball (0.43 kg) rolls with a little rolling friction and is pushed by the
+    robot's body.
+
+    ## Action Space
+
+    `Box(-1, 1, (2,), float32)`: the torque of each wheel as a fraction of the stall torque.
+    Values outside the box are clipped; NaN raises `ValueError`.
+
+    | Num | Action                  | Min | Max |
+    |-----|-------------------------|-----|-----|
+    | 0   | left wheel torque ratio | -1  | 1   |
+    | 1   | right wheel torque ratio| -1  | 1   |
+
+    ## Observation Space
+
+    `observation="centroid"` (default): `Box([0, 0], [256, 220], (2,), float32)`, the centroid
+    of the ball region in the camera image found by colour segmentation, in pixels.
+
+    | Num | Observation                  | Min | Max |
+    |-----|------------------------------|-----|-----|
+    | 0   | centroid x (to the right), px| 0   | 256 |
+    | 1   | centroid y (down), px        | 0   | 220 |
+
+    When the ball is not visible the observation repeats the last centroid seen in this
+    episode (a tracker holding its last fix), or (0, 0) if the ball has not been seen since
+    `reset`; `info["ball_visible"]` tells the two apart. A partly visible ball gives the
+    centroid of its visible part.
+
+    `observation="image"`: the camera image, `Box(0, 255, (220, 256, 3), uint8)`.
+    `observation="both"`: `Dict(centroid=..., image=...)`.
+
+    With `camera="render"` (default) every frame is rendered by pybullet's TinyRenderer and
+    segmented by colour. With `camera="analytic"` the centroid comes from the same camera
+    model by projecting the ball (the closed-form ellipse of a sphere's image, pixel
+    sampling where it crosses the border); no rendering, so it is fast. Where the ball is
+    fully in view the two agree within 1 px. An image observation is always rendered.
+
+    ## Rewards
+
+    1 on the frame the centroid comes within `goal_tolerance` pixels (Euclidean) of
+    (128, 110) with the ball visible, and 0 otherwise; `-lost_penalty` (default 0) on the
+    frame the ball leaves the image.
+
+    ## Starting State
+
+    The robot stands at the world origin facing +x. By default the ball is placed at a
+    distance uniform in [0.8, 3.0] m from the robot's centre and a bearing uniform in
+    [-35, 35] degrees, resampled until it is fully in view and its centroid is more than
+    2 * `goal_tolerance` from the goal. `reset(options={"ball_distance": 3.0,
+    "ball_bearing": 10.0})` places it exactly (metres from the robot's centre; degrees,
+    positive to the robot's left); an option left out is sampled as above.
+
+    ## Episode End
+
+    Terminated when the goal is reached (`info["goal_reached"]`) or when no pixel of the
+    ball is in the image (`info["ball_lost"]`). Truncated by `TimeLimit` after 400 frames
+    (13.3 s; the paper plots 250).
+
+    ## Info
+
+    `centroid` (px, float64, as the observation), `ball_area` (pixels), `ball_visible`,
+    `ball_lost`, `goal_reached`, `ball_position` (the ball's true (x forward, y left) in the
+    robot frame, metres), `robot_pose` (world x, y in metres and yaw in radians).
+
+    ## Arguments
+
+    ```python
+    import gymnasium as gym, cvq
+    env = gym.make("cvq/BallChase-v0", camera="render", observation="centroid",
+                   goal_tolerance=10.0, render_mode="rgb_array")
+    ```
+
+    * `camera`: `"render"` or `"analytic"`.
+    * `observation`: `"centroid"`, `"image"` or `"both"`.
+    * `goal_tolerance`: goal radius in pixels (default 10, about +-7 cm in distance and
+      +-3.5 degrees in bearing at 0.5 m).
+    * `lost_penalty`: subtracted from the reward when the ball is lost (default 0).
+    * `render_mode`: `"rgb_array"` (a 320 x 240 view from behind the robot with the camera
+      image inset top right) or `"human"` (pybullet GUI, paced at `render_fps` = 30).
+
+    During an episode, `env.unwrapped.place_ball(distance, bearing)` moves the ball (at
+    rest) relative to the robot, `env.unwrapped.push_ball((vx, vy))` sets its velocity
+    (robot frame, m/s, rolling), and `env.unwrapped.camera_image()` returns the robot's
+    camera image.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
+
+    FRAME_DT = 1.0 / 30.0
+    SUBSTEPS = 8
+    AXLE_HEIGHT = 0.05  # wheel radius: height of the base link origin above the floor
+    WHEEL_RADIUS = 0.05
+    STALL_TORQUE = 0.25  # N m at action 1, motor at rest
+    NO_LOAD_SPEED = 14.0  # rad/s at action 1 without load (0.7 m/s at the rim)
+    COULOMB_TORQUE = 0.01  # N m of gearbox friction
+    GOAL = (128.0, 110.0)
+    MIN_BALL_DISTANCE = 0.3  # closer and the ball would overlap the robot's body
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        camera: str = "render",
+        observation: str = "centroid",
+        goal_tolerance: float = 10.0,
+        lost_penalty: float = 0.0,
+        start_distance_range: tuple[float, float] = (0.8, 3.0),
+        start_bearing_range: float = 35.0,
+    ) -> None:
+        if camera not in _CAMERA_MODES:
+            raise ValueError(f"camera must be one of {_CAMERA_MODES}, got {camera!r}")
+        if observation not in _OBSERVATIONS:
+            raise ValueError(f"observation must be one of {_OBSERVATIONS}, got {observation!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of "
+                             f"{self.metadata['render_modes']}, got {render_mode!r}")
+        if not goal_tolerance > 0:
+            raise ValueError("goal_tolerance must be positive")
+        self.render_mode = render_mode
+        self.camera_mode = camera
+        self.observation_mode = observation
+        self.goal_tolerance = float(goal_tolerance)
+        self.lost_penalty = float(lost_penalty)
+        self.start_distance_range = (float(start_distance_range[0]), float(start_distance_range[1]))
+        self.start_bearing_range = float(start_bearing_range)
+        self.camera = CameraModel()
+        cam = self.camera
+
+        centroid_space = spaces.Box(np.array([0.0, 0.0], dtype=np.float32),
+                                    np.array([cam.width, cam.height], dtype=np.float32),
+                                    dtype=np.float32)
+        image_space = spaces.Box(0, 255, (cam.height, cam.width, 3), dtype=np.uint8)
+        if observation == "centroid":
+            self.observation_space: spaces.Space[Any] = centroid_space
+        elif observation == "image":
+            self.observation_space = image_space
+        else:
+            self.observation_space = spaces.Dict({"centroid": centroid_space, "image": image_space})
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+
+        self._proj = cam.projection_matrix()
+        self._p: BulletClient | None = None
+        self._build_scene()
+
+        self._last_centroid = (0.0, 0.0)
+        self._image: NDArray[np.uint8] | None = None  # camera image of the current frame
+        self._last_render_time = 0.0
+
+    # ------------------------------------------------------------------ scene
+    def _build_scene(self) -> None:
+        p = BulletClient(connection_mode=pybullet.GUI if self.render_mode == "human"
+                         else pybullet.DIRECT)
+        self._p = p
+        if self.render_mode == "human":
+            p.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
+        p.setPhysicsEngineParameter(fixedTimeStep=self.FRAME_DT / self.SUBSTEPS,
+                                    numSubSteps=0, deterministicOverlappingPairs=1)
+        p.setGravity(0, 0, -9.81)
+        with resources.as_file(_ASSETS) as assets:
+            self._floor = p.loadURDF(str(assets / "floor.urdf"), useFixedBase=True)
+            self._robot = p.loadURDF(str(assets / "robot.urdf"),
+                                     [0.0, 0.0, self.AXLE_HEIGHT + 0.002])
+            # parked far away while the robot settles; reset() moves it into place
+            self._ball = p.loadURDF(str(assets / "ball.urdf"), [40.0, 40.0, self.camera.ball_radius])
+        names = {p.getJointInfo(self._robot, j)[1].decode(): j
+                 for j in range(p.getNumJoints(self._robot))}
+        self._wheels = [names["left_wheel_joint"], names["right_wheel_joint"]]
+        p.setJointMotorControlArray(self._robot, self._wheels, pybullet.VELOCITY_CONTROL,
+                                    forces=[0.0, 0.0])
+        for body in (self._floor, self._robot, self._ball):
+            # save/restore is only deterministic without sleeping (bullet3 #3993)
+            p.changeDynamics(body, -1, activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING)
+        p.changeDynamics(self._floor, -1, lateralFriction=1.0)
+        for w in self._wheels:
+            p.changeDynamics(self._robot, w, lateralFriction=1.0, linearDamping=0.0,
+                             angularDamping=0.0)
+        for c in ("front_caster_joint", "rear_caster_joint"):
+            p.changeDynamics(self._robot, names[c], lateralFriction=0.0, rollingFriction=0.0,
+                             spinningFriction=0.0)
+        p.changeDynamics(self._robot, -1, lateralFriction=0.5)
+        p.changeDynamics(self._ball, -1, lateralFriction=0.5, rollingFriction=0.003,
+                         spinningFriction=0.001, restitution=0.3,
+                         linearDamping=0.05, angularDamping=0.05)
+        for _ in range(120):
+            p.stepSimulation()
+        # every reset restores this snapshot, so an episode never inherits contact caches or
+        # solver warm starts from the previous one: same seed, same episode, bit for bit
+        self._state_id = p.saveState()
+        self._rest_pos, self._rest_orn = p.getBasePositionAndOrientation(self._robot)
+        # the robot frame's origin is the floor under the base at rest: the contact margin
+        # leaves the base ~1 mm above AXLE_HEIGHT, which would move the goal by 0.3 px
+        self._base_height = float(self._rest_pos[2])
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        super().reset(seed=seed)
+        p = self._require_client()
+        options = dict(options or {})
+        unknown = set(options) - {"ball_distance", "ball_bearing"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}")
+        distance, bearing = self._sample_start(options.get("ball_distance"),
+                                               options.get("ball_bearing"))
+        p.restoreState(self._state_id)
+        self._last_centroid = (0.0, 0.0)
+        self.place_ball(distance, bearing)
+        obs, info = self._observe()
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (2,):
+            a = a.reshape(-1)
+            if a.shape != (2,):
+                raise ValueError(f"action must have 2 elements, got shape {np.shape(action)}")
+        if np.isnan(a).any():
+            raise ValueError(f"action contains NaN: {action!r}")
+        p = self._require_client()
+        al = min(max(float(a[0]), -1.0), 1.0)
+        ar = min(max(float(a[1]), -1.0), 1.0)
+        k_emf = self.STALL_TORQUE / self.NO_LOAD_SPEED
+        tau0 = self.STALL_TORQUE
+        fc = self.COULOMB_TORQUE
+        robot, wheels = self._robot, self._wheels
+        torque_mode = pybullet.TORQUE_CONTROL
+        for _ in range(self.SUBSTEPS):
+            # TORQUE_CONTROL lasts one stepSimulation, so the motor law is re-evaluated
+            # every sub-step from the current wheel speeds (back-EMF)
+            (_, wl, _, _), (_, wr, _, _) = p.getJointStates(robot, wheels)
+            tl = tau0 * al - k_emf * wl - fc * math.tanh(wl * 4.0)
+            tr = tau0 * ar - k_emf * wr - fc * math.tanh(wr * 4.0)
+            p.setJointMotorControlArray(robot, wheels, torque_mode, forces=[tl, tr])
+            p.stepSimulation()
+        obs, info = self._observe()
+        terminated = info["goal_reached"] or info["ball_lost"]
+        reward = 1.0 if info["goal_reached"] else (-self.lost_penalty if info["ball_lost"] else 0.0)
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, False, info
+
+    def render(self) -> NDArray[np.uint8] | None:
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode= to "
+                            "gymnasium.make")
+            return None
+        p = self._require_client()
+        pos, orn = p.getBasePositionAndOrientation(self._robot)
+        yaw = p.getEulerFromQuaternion(orn)[2]
+        if self.render_mode == "human":
+            p.resetDebugVisualizerCamera(cameraDistance=2.2, cameraYaw=math.degrees(yaw) - 90.0,
+                                         cameraPitch=-35.0, cameraTargetPosition=pos)
+            # pace the GUI at render_fps so the motion plays in real time
+            wait = 1.0 / self.metadata["render_fps"] - (time.perf_counter() - self._last_render_time)
+            if wait > 0:
+                time.sleep(wait)
+            self._last_render_time = time.perf_counter()
+            return None
+        W, H = 320, 240
+        c, s = math.cos(yaw), math.sin(yaw)
+        eye = [pos[0] - 1.8 * c, pos[1] - 1.8 * s, 1.3]
+        target = [pos[0] + 1.0 * c, pos[1] + 1.0 * s, 0.0]
+        view = p.computeViewMatrix(eye, target, [0, 0, 1])
+        proj = p.computeProjectionMatrixFOV(50.0, W / H, 0.05, 30.0)
+        rgba = p.getCameraImage(W, H, view, proj, shadow=0, renderer=pybullet.ER_TINY_RENDERER,
+                                flags=pybullet.ER_NO_SEGMENTATION_MASK)[2]
+        frame = np.array(np.reshape(rgba, (H, W, 4))[..., :3], dtype=np.uint8)
+        inset = self.camera_image()[::2, ::2]
+        h, w = inset.shape[:2]
+        frame[2:2 + h, W - 2 - w:W - 2] = inset
+        frame[1, W - 3 - w:W - 1] = 255
+        frame[2 + h, W - 3 - w:W - 1] = 255
+        frame[1:3 + h, W - 3 - w] = 255
+        frame[1:3 + h, W - 2] = 255
+        return frame
+
+    def close(self) -> None:
+        if self._p is not None:
+            try:
+                self._p.disconnect()
+            except pybullet.error:
+                pass
+            self._p = None
+
+    # ------------------------------------------------------------------ extras
+    def place_ball(self, distance: float, bearing: float) -> None:
+        """Put the ball at rest ``distance`` m from the robot's centre, ``bearing`` degrees
+        to its left (negative: right)."""
+        distance = float(distance)
+        bearing = float(bearing)
+        if not (math.isfinite(distance) and math.isfinite(bearing)):
+            raise ValueError("ball distance and bearing must be finite")
+        if distance < self.MIN_BALL_DISTANCE:
+            raise ValueError(f"ball_distance must be at least {self.MIN_BALL_DISTANCE} m "
+                             f"(the robot's body), got {distance}")
+        p = self._require_client()
+        pos, orn = p.getBasePositionAndOrientation(self._robot)
+        yaw = p.getEulerFromQuaternion(orn)[2] + math.radians(bearing)
+        r = self.camera.ball_radius
+        p.resetBasePositionAndOrientation(
+            self._ball, [pos[0] + distance * math.cos(yaw), pos[1] + distance * math.sin(yaw), r],
+            [0.0, 0.0, 0.0, 1.0])
+        p.resetBaseVelocity(self._ball, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+        self._image = None
+
+    def push_ball(self, velocity_xy: Any) -> None:
+        """Set the ball rolling with velocity ``(vx, vy)`` m/s in the robot frame
+        (x forward, y left)."""
+        v = np.asarray(velocity_xy, dtype=np.float64).reshape(-1)
+        if v.shape != (2,) or not np.isfinite(v).all():
+            raise ValueError(f"velocity_xy must be two finite numbers, got {velocity_xy!r}")
+        p = self._require_client()
+        _, orn = p.getBasePositionAndOrientation(self._robot)
+        yaw = p.getEulerFromQuaternion(orn)[2]
+        c, s = math.cos(yaw), math.sin(yaw)
+        vx, vy = c * v[0] - s * v[1], s * v[0] + c * v[1]
+        r = self.camera.ball_radius
+        # rolling without slipping from the start: omega = z x v / r
+        p.resetBaseVelocity(self._ball, [vx, vy, 0.0], [-vy / r, vx / r, 0.0])
+
+    def camera_image(self) -> NDArray[np.uint8]:
+        """The robot camera's current (220, 256, 3) uint8 RGB image (a copy)."""
+        if self._image is None:
+            self._image = self._render_camera()
+        return self._image.copy()
+
+    def ball_in_robot_frame(self) -> tuple[float, float, float]:
+        """The ball centre in the robot frame (x forward, y left, z up from the floor), m."""
+        p = self._require_client()
+        pos, orn = p.getBasePositionAndOrientation(self._robot)
+        bpos, _ = p.getBasePositionAndOrientation(self._ball)
+        m = p.getMatrixFromQuaternion(orn)  # row-major world-from-base rotation
+        d0, d1, d2 = bpos[0] - pos[0], bpos[1] - pos[1], bpos[2] - pos[2]
+        return (m[0] * d0 + m[3] * d1 + m[6] * d2,
+                m[1] * d0 + m[4] * d1 + m[7] * d2,
+                m[2] * d0 + m[5] * d1 + m[8] * d2 + self._base_height)
+
+    # ------------------------------------------------------------------ internals
+    def _require_client(self) -> BulletClient:
+        if self._p is None:
+            raise RuntimeError("the environment is closed")
+        return self._p
+
+    def _render_camera(self) -> NDArray[np.uint8]:
+        p = self._require_client()
+        pos, orn = p.getBasePositionAndOrientation(self._robot)
+        view = self.camera.view_matrix(pos, orn, base_height=self._base_height)
+        W, H = self.camera.width, self.camera.height
+        rgba = p.getCameraImage(W, H, view, self._proj, shadow=0,
+                                lightDirection=[0.3, 0.2, 1.0],
+                                renderer=pybullet.ER_TINY_RENDERER,
+                                flags=pybullet.ER_NO_SEGMENTATION_MASK)[2]
+        return np.ascontiguousarray(np.reshape(rgba, (H, W, 4))[..., :3])
+
+    def _sample_start(self, distance: float | None, bearing: float | None) -> tuple[float, float]:
+        if distance is not None and bearing is not None:
+            return float(distance), float(bearing)
+        lo, hi = self.start_distance_range
+        br = self.start_bearing_range
+        r = self.camera.ball_radius
+        for _ in range(1000):
+            d = float(self.np_random.uniform(lo, hi)) if distance is None else float(distance)
+            b = float(self.np_random.uniform(-br, br)) if bearing is None else float(bearing)
+            if d < self.MIN_BALL_DISTANCE:
+                continue
+            t = math.radians(b)
+            img = self.camera.project_ball((d * math.cos(t), d * math.sin(t), r))
+            if img.fully_in_view and math.dist(img.centroid, self.GOAL) > 2 * self.goal_tolerance:
+                return d, b
+        # a fixed option that keeps the ball out of view: honour it anyway
+        return d, b
+
+    def _observe(self) -> tuple[Any, dict[str, Any]]:
+        bx, by, bz = self.ball_in_robot_frame()
+        need_image = self.camera_mode == "render" or self.observation_mode != "centroid"
+        if need_image:
+            self._image = self._render_camera()
+        else:
+            self._image = None
+        if self.camera_mode == "render":
+            assert self._image is not None
+            ball: BallImage = segment_ball(self._image)
+        else:
+            ball = self.camera.project_ball((bx, by, bz))
+        if ball.visible:
+            self._last_centroid = ball.centroid
+        cx, cy = self._last_centroid
+        goal = ball.visible and math.hypot(cx - self.GOAL[0], cy - self.GOAL[1]) <= self.goal_tolerance
+        centroid = np.array([min(max(cx, 0.0), self.camera.width),
+                             min(max(cy, 0.0), self.camera.height)], dtype=np.float32)
+        p = self._require_client()
+        pos, orn = p.getBasePositionAndOrientation(self._robot)
+        info = {
+            "centroid": centroid.astype(np.float64),
+            "ball_area": ball.area,
+            "ball_visible": ball.visible,
+            "ball_lost": not ball.visible,
+            "goal_reached": goal,
+            "ball_position": np.array([bx, by]),
+            "robot_pose": np.array([pos[0], pos[1], p.getEulerFromQuaternion(orn)[2]]),
+        }
+        if self.observation_mode == "centroid":
+            return centroid, info
+        assert self._image is not None
+        if self.observation_mode == "image":
+            return self._image.copy(), info
+        return {"centroid": centroid, "image": self._image.copy()}, info

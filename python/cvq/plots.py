@@ -1,0 +1,151 @@
+"""Figures 5-9 of the paper as PNG files (matplotlib, Agg backend, headless)."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Dict, Optional
+
+import numpy as np
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+import matplotlib.pyplot as plt  # noqa: E402
+
+__all__ = ["centroid_distribution", "action_distribution", "step_response_error", "motor_commands",
+           "chase_strip"]
+
+W, H = 256, 220
+COLORS = {"cvq": "tab:blue", "tabular": "tab:red"}
+LABELS = {"cvq": "continuous valued Q-learning", "tabular": "standard Q-learning"}
+
+
+def _grid_lines(ax, grid, horizontal: bool = True) -> None:
+    pts = grid.points
+    for p in pts[0]:
+        ax.axvline(p, color="0.75", lw=0.6, zorder=0)
+    for p in pts[1]:
+        ax.axhline(p, color="0.75", lw=0.6, zorder=0)
+
+
+def _save(fig, path) -> Path:
+    path = Path(path)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def centroid_distribution(data, state_grid, path) -> Path:
+    """Figure 5: where the ball's centroid was at the start of each experience."""
+    fig, ax = plt.subplots(figsize=(5.2, 4.6))
+    x = data.x
+    ax.scatter(x[:, 0], x[:, 1], s=1.5, alpha=0.25, color="tab:blue", rasterized=True)
+    _grid_lines(ax, state_grid)
+    ax.plot([128], [110], marker="+", color="k", ms=12, mew=2, label="goal (128, 110)")
+    ax.set_xlim(0, W)
+    ax.set_ylim(H, 0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("centroid x [px]")
+    ax.set_ylabel("centroid y [px]")
+    ax.set_title(f"Fig. 5: ball centroid in the data ({len(data)} experiences)\n"
+                 "grey: the 9 x 9 representative states", fontsize=9)
+    ax.legend(loc="lower right", fontsize=8)
+    return _save(fig, path)
+
+
+def action_distribution(data, action_grid, path) -> Path:
+    """Figure 6: the (left, right) torques of the experiences."""
+    fig, ax = plt.subplots(figsize=(4.6, 4.6))
+    u = data.u
+    ax.scatter(u[:, 0], u[:, 1], s=1.5, alpha=0.25, color="tab:green", rasterized=True)
+    _grid_lines(ax, action_grid)
+    ax.set_xlim(-1.05, 1.05)
+    ax.set_ylim(-1.05, 1.05)
+    ax.set_aspect("equal")
+    ax.set_xlabel("left wheel torque")
+    ax.set_ylabel("right wheel torque")
+    ax.set_title("Fig. 6: actions in the data\ngrey: the 5 x 5 representative actions", fontsize=9)
+    return _save(fig, path)
+
+
+def _time(n: int, fps: float) -> np.ndarray:
+    return np.arange(n) / fps
+
+
+def step_response_error(step: Dict[str, Dict[str, Any]], goal_tolerance: float, path, fps: float = 30.0) -> Path:
+    """Figure 7: centroid error (x and y, px) over time for both methods."""
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True, sharey=True)
+    for ax, method in zip(axes, ("cvq", "tabular")):
+        r = step[method]
+        c = r["centroid"]
+        t = _time(len(c), fps)
+        ax.plot(t, c[:, 0] - 128, color="tab:blue", lw=1.4, label="x error")
+        ax.plot(t, c[:, 1] - 110, color="tab:orange", lw=1.4, label="y error")
+        ax.plot(t, r["error"], color="k", lw=0.8, ls="--", label="distance")
+        ax.axhspan(-goal_tolerance, goal_tolerance, color="tab:green", alpha=0.12, label="goal tolerance")
+        ax.axhline(0, color="0.5", lw=0.6)
+        status = []
+        if r["first_goal"] is not None:
+            ax.axvline(r["first_goal"] / fps, color="tab:green", lw=1, ls=":")
+            status.append(f"goal at {r['first_goal'] / fps:.2f} s")
+        if r["lost_at"] is not None:
+            ax.axvline(r["lost_at"] / fps, color="tab:red", lw=1.5)
+            status.append(f"ball lost at {r['lost_at'] / fps:.2f} s")
+        ax.set_title(f"({'a' if method == 'cvq' else 'b'}) {LABELS[method]}"
+                     + (f": {', '.join(status)}" if status else ": goal not reached"), fontsize=9)
+        ax.set_ylabel("centroid error [px]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=4, loc="upper right")
+    axes[-1].set_xlabel("time [s] (1 frame = 1/30 s)")
+    fig.suptitle(f"Fig. 7: step responses, ball {step['cvq']['distance']:.0f} m away "
+                 f"at {step['cvq']['bearing']:.0f} deg (rendered camera)", fontsize=10)
+    return _save(fig, path)
+
+
+def motor_commands(step: Dict[str, Dict[str, Any]], path, fps: float = 30.0) -> Path:
+    """Figure 8: left and right motor commands of the step responses."""
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5.2), sharex=True, sharey=True)
+    for ax, method in zip(axes, ("cvq", "tabular")):
+        u = step[method]["action"]
+        t = _time(len(u), fps)
+        ax.step(t, u[:, 0], where="post", color="tab:blue", lw=1.2, label="left wheel")
+        ax.step(t, u[:, 1], where="post", color="tab:red", lw=1.2, ls="--", label="right wheel")
+        jerk = float(np.mean(np.diff(u, axis=0) ** 2)) if len(u) > 1 else 0.0
+        ax.set_title(f"({'a' if method == 'cvq' else 'b'}) {LABELS[method]}: jerk {jerk:.4f}", fontsize=9)
+        ax.set_ylabel("motor command")
+        ax.set_ylim(-1.1, 1.1)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="lower right")
+    axes[-1].set_xlabel("time [s] (1 frame = 1/30 s)")
+    fig.suptitle("Fig. 8: motor commands (torque fraction) of the step responses", fontsize=10)
+    return _save(fig, path)
+
+
+def chase_strip(run: Dict[str, Any], path, fps: float = 30.0, push_frame: Optional[int] = None) -> Path:
+    """Figure 9: the robot's camera (top) and a third-person view (bottom) at a few frames of a
+    run in which the ball is pushed from one side to the other."""
+    frames = sorted(run["images"])
+    has_third = any("third" in run["images"][t] for t in frames)
+    rows = 2 if has_third else 1
+    n = max(len(frames), 1)
+    fig, axes = plt.subplots(rows, n, figsize=(1.9 * n, 1.9 * rows + 0.6), squeeze=False)
+    for k, t in enumerate(frames):
+        shot = run["images"][t]
+        ax = axes[0, k]
+        ax.imshow(shot["camera"])
+        ax.set_title(f"t={t / fps:.1f} s" + (" (push)" if push_frame is not None and
+                                             t >= push_frame and (k == 0 or frames[k - 1] < push_frame)
+                                             else ""), fontsize=7)
+        ax.axis("off")
+        if has_third:
+            axes[1, k].imshow(shot.get("third", np.zeros((2, 2, 3), np.uint8)))
+            axes[1, k].axis("off")
+    for k in range(len(frames), n):
+        for r in range(rows):
+            axes[r, k].axis("off")
+    title = "Fig. 9: continuous valued Q-learning chasing a ball"
+    if push_frame is not None:
+        title += f" pushed from left to right at t={push_frame / fps:.1f} s"
+    if run["lost_at"] is not None:
+        title += f" (ball lost at t={run['lost_at'] / fps:.1f} s)"
+    fig.suptitle(title + "\ntop: robot camera; bottom: third-person view", fontsize=8)
+    return _save(fig, path)

@@ -1,0 +1,340 @@
+//! Continuous valued Q-learning (paper, section 3.2): states and actions are represented by
+//! their contribution vectors over the representative states and actions, Q(x, u) is
+//! interpolated from the table, and one transition updates every Q_ij whose state and action
+//! contribute to it. All sums run over the 2^n x 2^m non-zero contributions only.
+
+use crate::error::Result;
+use crate::grid::Grid;
+use crate::table::{Learner, QTable, Scratch};
+
+#[derive(Debug, Clone)]
+pub struct ContinuousQ {
+    table: QTable,
+}
+
+impl ContinuousQ {
+    pub fn new(
+        state: Grid,
+        action: Grid,
+        alpha: f64,
+        gamma: f64,
+        seed: Option<u64>,
+    ) -> Result<Self> {
+        Ok(ContinuousQ {
+            table: QTable::new(state, action, alpha, gamma, seed)?,
+        })
+    }
+
+    pub fn from_table(table: QTable) -> Self {
+        ContinuousQ { table }
+    }
+
+    /// eq. (8) from state contributions already in `s.xi`/`s.xw` (or `s.ni`/`s.nw`):
+    /// sum_i sum_j w_i^x w_j^{x*} Q_ij with w^{x*} = sum_i' w_i'^x e(argmax_j Q_i'j) (eq. 6).
+    fn max_q_of(&self, idx: &[usize], w: &[f64]) -> f64 {
+        let t = &self.table;
+        let mut total = 0.0;
+        for (&i, &wi) in idx.iter().zip(w) {
+            if wi == 0.0 {
+                continue;
+            }
+            let mut row = 0.0;
+            for (&k, &wk) in idx.iter().zip(w) {
+                row += wk * t.get(i, t.best_of(k));
+            }
+            total += wi * row;
+        }
+        total
+    }
+}
+
+impl Learner for ContinuousQ {
+    fn table(&self) -> &QTable {
+        &self.table
+    }
+    fn table_mut(&mut self) -> &mut QTable {
+        &mut self.table
+    }
+
+    fn q_value_with(&self, s: &mut Scratch, x: &[f64], u: &[f64]) -> f64 {
+        let t = &self.table;
+        t.state_grid().weights_into(x, &mut s.xi, &mut s.xw);
+        t.action_grid().weights_into(u, &mut s.ui, &mut s.uw);
+        let mut total = 0.0;
+        for (&i, &wi) in s.xi.iter().zip(&s.xw) {
+            for (&j, &wj) in s.ui.iter().zip(&s.uw) {
+                total += wi * wj * t.get(i, j); // eq. (5)
+            }
+        }
+        total
+    }
+
+    fn max_q_with(&self, s: &mut Scratch, x: &[f64]) -> f64 {
+        self.table
+            .state_grid()
+            .weights_into(x, &mut s.xi, &mut s.xw);
+        self.max_q_of(&s.xi, &s.xw)
+    }
+
+    fn greedy_contribution_with(&self, s: &mut Scratch, x: &[f64], out: &mut [f64]) {
+        let t = &self.table;
+        t.state_grid().weights_into(x, &mut s.xi, &mut s.xw);
+        out.fill(0.0);
+        for (&i, &wi) in s.xi.iter().zip(&s.xw) {
+            out[t.best_of(i)] += wi; // eq. (6)
+        }
+    }
+
+    fn greedy_action_with(&self, s: &mut Scratch, x: &[f64], out: &mut [f64]) {
+        let t = &self.table;
+        t.state_grid().weights_into(x, &mut s.xi, &mut s.xw);
+        out.fill(0.0);
+        // eq. (7) with eq. (6) substituted: u* = sum_i w_i^x u^{argmax_j Q_ij}.
+        for (&i, &wi) in s.xi.iter().zip(&s.xw) {
+            for (o, &a) in out.iter_mut().zip(t.action_vector(t.best_of(i))) {
+                *o += wi * a;
+            }
+        }
+    }
+
+    fn update_with(
+        &mut self,
+        s: &mut Scratch,
+        x: &[f64],
+        u: &[f64],
+        r: f64,
+        x_next: &[f64],
+        terminal: bool,
+    ) -> f64 {
+        // The target uses the table before this update (Q^t in eq. 9).
+        let target = if terminal {
+            r
+        } else {
+            let t = &self.table;
+            t.state_grid().weights_into(x_next, &mut s.ni, &mut s.nw);
+            r + t.gamma() * self.max_q_of(&s.ni, &s.nw)
+        };
+        let td = target - self.q_value_with(s, x, u);
+        let alpha = self.table.alpha();
+        for (&i, &wi) in s.xi.iter().zip(&s.xw) {
+            if wi == 0.0 {
+                continue;
+            }
+            for (&j, &wj) in s.ui.iter().zip(&s.uw) {
+                let rate = alpha * wi * wj;
+                if rate != 0.0 {
+                    // eq. (9): Q_ij <- (1 - a w_i w_j) Q_ij + a w_i w_j (r + gamma maxQ)
+                    self.table.relax(i, j, rate, target);
+                }
+            }
+        }
+        td
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::table::Transitions;
+    use proptest::prelude::*;
+
+    fn paper() -> ContinuousQ {
+        let s = Grid::uniform(&[0.0, 0.0], &[256.0, 220.0], &[9, 9]).unwrap();
+        let a = Grid::uniform(&[-1.0, -1.0], &[1.0, 1.0], &[5, 5]).unwrap();
+        ContinuousQ::new(s, a, 0.2, 0.9, Some(0)).unwrap()
+    }
+
+    fn random_table(l: &mut ContinuousQ, seed: u64) {
+        let mut r = crate::rng::Xoshiro256pp::seed_from_u64(seed);
+        let v: Vec<f64> = (0..l.table().q().len())
+            .map(|_| r.next_f64() * 2.0 - 1.0)
+            .collect();
+        l.table_mut().set_q(&v).unwrap();
+    }
+
+    fn vertex(g: &Grid, i: usize) -> Vec<f64> {
+        let mut v = vec![0.0; g.ndim()];
+        g.vertex_into(i, &mut v);
+        v
+    }
+
+    /// Literal eq. (5), (6), (8) over all N x M entries, to check the sparse sums.
+    fn dense_max_q(l: &ContinuousQ, x: &[f64]) -> f64 {
+        let t = l.table();
+        let (n_s, n_a) = (t.state_grid().len(), t.width());
+        let mut wx = vec![0.0; n_s];
+        let (idx, w) = t.state_grid().weights(x);
+        for (i, wi) in idx.into_iter().zip(w) {
+            wx[i] += wi;
+        }
+        let mut wstar = vec![0.0; n_a];
+        for i in 0..n_s {
+            let row = &t.q()[i * n_a..(i + 1) * n_a];
+            let mut b = 0;
+            for j in 1..n_a {
+                if row[j] > row[b] {
+                    b = j;
+                }
+            }
+            wstar[b] += wx[i];
+        }
+        let mut total = 0.0;
+        for i in 0..n_s {
+            for j in 0..n_a {
+                total += wx[i] * wstar[j] * t.get(i, j);
+            }
+        }
+        total
+    }
+
+    proptest! {
+        #[test]
+        fn q_at_vertex_pair_is_the_entry(seed in any::<u64>(), i in 0usize..81, j in 0usize..25) {
+            let mut l = paper();
+            random_table(&mut l, seed);
+            let (x, u) = (vertex(l.table().state_grid(), i), vertex(l.table().action_grid(), j));
+            prop_assert_eq!(l.q_value(&x, &u).unwrap(), l.table().get(i, j));
+        }
+
+        #[test]
+        fn greedy_action_at_vertex_is_its_best(seed in any::<u64>(), i in 0usize..81) {
+            let mut l = paper();
+            random_table(&mut l, seed);
+            let x = vertex(l.table().state_grid(), i);
+            let row = &l.table().q()[i * 25..(i + 1) * 25];
+            let best = (0..25).fold(0, |b, j| if row[j] > row[b] { j } else { b });
+            prop_assert_eq!(l.greedy_action(&x).unwrap(), vertex(l.table().action_grid(), best));
+            prop_assert_eq!(l.max_q(&x).unwrap(), row[best]);
+        }
+
+        #[test]
+        fn sparse_max_q_matches_dense(seed in any::<u64>(), x in prop::collection::vec(-20.0f64..280.0, 2)) {
+            let mut l = paper();
+            random_table(&mut l, seed);
+            prop_assert!((l.max_q(&x).unwrap() - dense_max_q(&l, &x)).abs() < 1e-12);
+        }
+
+        #[test]
+        fn greedy_contribution_sums_to_one(seed in any::<u64>(), x in prop::collection::vec(0.0f64..256.0, 2)) {
+            let mut l = paper();
+            random_table(&mut l, seed);
+            let w = l.greedy_contribution(&x).unwrap();
+            prop_assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        }
+
+        #[test]
+        fn update_moves_q_toward_target_and_keeps_argmax(seed in any::<u64>(), steps in 1usize..60) {
+            let mut l = paper();
+            random_table(&mut l, seed);
+            let mut r = crate::rng::Xoshiro256pp::seed_from_u64(seed ^ 1);
+            for _ in 0..steps {
+                let x = [r.next_f64() * 256.0, r.next_f64() * 220.0];
+                let xn = [r.next_f64() * 256.0, r.next_f64() * 220.0];
+                let u = [r.next_f64() * 2.0 - 1.0, r.next_f64() * 2.0 - 1.0];
+                let before = l.q_value(&x, &u).unwrap();
+                let target = 1.0 + 0.9 * l.max_q(&xn).unwrap();
+                let old = l.table().q().to_vec();
+                let td = l.update(&x, &u, 1.0, &xn, false).unwrap();
+                prop_assert!((td - (target - before)).abs() < 1e-12);
+                // Each entry moves toward the one target, and only contributing entries move.
+                let (xi, xw) = l.table().state_grid().weights(&x);
+                let (ui, uw) = l.table().action_grid().weights(&u);
+                for (k, (&a, &b)) in old.iter().zip(l.table().q()).enumerate() {
+                    let (i, j) = (k / 25, k % 25);
+                    let wi = xi.iter().position(|&v| v == i).map_or(0.0, |p| xw[p]);
+                    let wj = ui.iter().position(|&v| v == j).map_or(0.0, |p| uw[p]);
+                    let expect = a + 0.2 * wi * wj * (target - a);
+                    prop_assert!((b - expect).abs() < 1e-12);
+                    prop_assert!((b - target).abs() <= (a - target).abs() + 1e-12);
+                }
+            }
+            // The incrementally kept argmax equals a fresh one.
+            let kept = l.table().best().to_vec();
+            let q = l.table().q().to_vec();
+            l.table_mut().set_q(&q).unwrap();
+            prop_assert_eq!(kept, l.table().best().to_vec());
+        }
+    }
+
+    #[test]
+    fn terminal_bootstraps_nothing() {
+        let mut l = paper();
+        l.table_mut().set_q(&vec![5.0; 81 * 25]).unwrap();
+        let td = l
+            .update(&[10.0, 10.0], &[0.0, 0.0], 1.0, &[100.0, 100.0], true)
+            .unwrap();
+        assert!((td - (1.0 - 5.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_input_is_rejected_before_learning() {
+        let mut l = paper();
+        assert_eq!(
+            l.update(&[1.0], &[0.0, 0.0], 0.0, &[1.0, 1.0], false)
+                .unwrap_err()
+                .arg,
+            "x"
+        );
+        assert_eq!(
+            l.update(&[1.0, 1.0], &[0.0, f64::NAN], 0.0, &[1.0, 1.0], false)
+                .unwrap_err()
+                .arg,
+            "u"
+        );
+        let x = [1.0, 1.0, 2.0, 2.0];
+        let bad = Transitions {
+            x: &x,
+            u: &[0.0; 4],
+            r: &[1.0, f64::INFINITY],
+            x_next: &x,
+            terminal: &[],
+        };
+        assert_eq!(l.update_batch(bad).unwrap_err().arg, "r");
+        assert!(l.table().q().iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn batch_equals_loop_and_fit_is_reproducible() {
+        let mut r = crate::rng::Xoshiro256pp::seed_from_u64(9);
+        let b = 200;
+        let mut gen =
+            |k: usize, s: f64, o: f64| (0..k).map(|_| r.next_f64() * s + o).collect::<Vec<f64>>();
+        let (x, u, rw, xn) = (
+            gen(2 * b, 256.0, 0.0),
+            gen(2 * b, 2.0, -1.0),
+            gen(b, 1.0, 0.0),
+            gen(2 * b, 256.0, 0.0),
+        );
+        let term: Vec<bool> = (0..b).map(|k| k % 7 == 0).collect();
+        let t = Transitions {
+            x: &x,
+            u: &u,
+            r: &rw,
+            x_next: &xn,
+            terminal: &term,
+        };
+        let mut a = paper();
+        let td_a = a.update_batch(t).unwrap();
+        let mut c = paper();
+        let td_c: Vec<f64> = (0..b)
+            .map(|k| {
+                c.update(
+                    &x[2 * k..2 * k + 2],
+                    &u[2 * k..2 * k + 2],
+                    rw[k],
+                    &xn[2 * k..2 * k + 2],
+                    term[k],
+                )
+                .unwrap()
+            })
+            .collect();
+        assert_eq!(td_a, td_c);
+        assert_eq!(a.table().q(), c.table().q());
+        let (mut f1, mut f2) = (paper(), paper());
+        assert_eq!(
+            f1.fit(t, 3, Some(4)).unwrap(),
+            f2.fit(t, 3, Some(4)).unwrap()
+        );
+        assert_eq!(f1.table().q(), f2.table().q());
+    }
+}

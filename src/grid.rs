@@ -1,0 +1,437 @@
+//! Representative states (or actions): the vertices of a tessellation of a box into hyper
+//! boxes, and the contribution value of each vertex for an input (paper, section 3.1).
+//!
+//! Vertices are numbered in numpy C order (last axis fastest), so a table with one row per
+//! vertex reshapes to the grid's shape. Inputs outside the box are clamped to its boundary:
+//! the contribution vector of an outside point is that of the nearest point of the box.
+
+use crate::error::{check_finite, CoreError, Result};
+
+/// The largest number of axes: 2^n corners must stay small enough to enumerate.
+pub const MAX_AXES: usize = 16;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid {
+    axes: Vec<Vec<f64>>,
+    /// For an evenly spaced axis, (low, step) finds a cell in O(1) instead of by bisection.
+    even: Vec<Option<(f64, f64)>>,
+    strides: Vec<usize>,
+    len: usize,
+}
+
+/// The cell of one axis that holds a coordinate, and where in it the coordinate lies.
+#[derive(Debug, Clone, Copy)]
+struct AxisCell {
+    lower: usize,
+    /// Position in the cell in units of the cell's own width (footnote 1), in [0, 1].
+    t: f64,
+}
+
+impl Grid {
+    /// `num[k] >= 2` evenly spaced representative values from `low[k]` to `high[k]`.
+    pub fn uniform(low: &[f64], high: &[f64], num: &[usize]) -> Result<Self> {
+        if low.is_empty() {
+            return Err(CoreError::new("low", "needs at least one axis"));
+        }
+        if high.len() != low.len() {
+            return Err(CoreError::new(
+                "high",
+                format!("has {} axes but low has {}", high.len(), low.len()),
+            ));
+        }
+        if num.len() != low.len() {
+            return Err(CoreError::new(
+                "num",
+                format!("has {} axes but low has {}", num.len(), low.len()),
+            ));
+        }
+        check_finite("low", low)?;
+        check_finite("high", high)?;
+        let mut axes = Vec::with_capacity(low.len());
+        for k in 0..low.len() {
+            if num[k] < 2 {
+                return Err(CoreError::new(
+                    "num",
+                    format!(
+                        "axis {} has {} points; each axis needs at least 2",
+                        k, num[k]
+                    ),
+                ));
+            }
+            if low[k] >= high[k] {
+                return Err(CoreError::new(
+                    "low",
+                    format!(
+                        "axis {}: low ({}) must be below high ({})",
+                        k, low[k], high[k]
+                    ),
+                ));
+            }
+            let step = (high[k] - low[k]) / (num[k] - 1) as f64;
+            let mut pts: Vec<f64> = (0..num[k]).map(|i| low[k] + step * i as f64).collect();
+            // The last point must be high itself, not high up to rounding.
+            pts[num[k] - 1] = high[k];
+            axes.push(pts);
+        }
+        let mut grid = Self::from_points(axes)?;
+        for k in 0..low.len() {
+            grid.even[k] = Some((low[k], (high[k] - low[k]) / (num[k] - 1) as f64));
+        }
+        Ok(grid)
+    }
+
+    /// Explicit, strictly increasing breakpoints on each axis.
+    pub fn from_points(axes: Vec<Vec<f64>>) -> Result<Self> {
+        if axes.is_empty() {
+            return Err(CoreError::new("points", "needs at least one axis"));
+        }
+        if axes.len() > MAX_AXES {
+            return Err(CoreError::new(
+                "points",
+                format!(
+                    "has {} axes; at most {} are supported",
+                    axes.len(),
+                    MAX_AXES
+                ),
+            ));
+        }
+        let mut len: usize = 1;
+        for (k, pts) in axes.iter().enumerate() {
+            if pts.len() < 2 {
+                return Err(CoreError::new(
+                    "points",
+                    format!(
+                        "axis {} has {} points; each axis needs at least 2",
+                        k,
+                        pts.len()
+                    ),
+                ));
+            }
+            check_finite("points", pts)?;
+            if let Some(i) = pts.windows(2).position(|w| w[0] >= w[1]) {
+                return Err(CoreError::new(
+                    "points",
+                    format!(
+                        "axis {} must be strictly increasing, but point {} ({}) >= point {} ({})",
+                        k,
+                        i,
+                        pts[i],
+                        i + 1,
+                        pts[i + 1]
+                    ),
+                ));
+            }
+            len = len
+                .checked_mul(pts.len())
+                .filter(|&l| l <= (1usize << 40))
+                .ok_or_else(|| CoreError::new("num", "the grid has too many vertices"))?;
+        }
+        let n = axes.len();
+        let mut strides = vec![1usize; n];
+        for k in (0..n.saturating_sub(1)).rev() {
+            strides[k] = strides[k + 1] * axes[k + 1].len();
+        }
+        Ok(Grid {
+            even: vec![None; n],
+            axes,
+            strides,
+            len,
+        })
+    }
+
+    /// Number of axes, n.
+    pub fn ndim(&self) -> usize {
+        self.axes.len()
+    }
+
+    /// Number of representative vectors, N.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Number of vertices of one hyper cube, 2^n: the non-zero contribution values at most.
+    pub fn corners(&self) -> usize {
+        1 << self.ndim()
+    }
+
+    pub fn shape(&self) -> Vec<usize> {
+        self.axes.iter().map(Vec::len).collect()
+    }
+
+    pub fn axes(&self) -> &[Vec<f64>] {
+        &self.axes
+    }
+
+    pub fn low(&self) -> Vec<f64> {
+        self.axes.iter().map(|a| a[0]).collect()
+    }
+
+    pub fn high(&self) -> Vec<f64> {
+        self.axes.iter().map(|a| a[a.len() - 1]).collect()
+    }
+
+    /// Whether the grid was built evenly spaced (persisted so a round trip is exact).
+    pub fn is_uniform(&self) -> bool {
+        self.even.iter().all(Option::is_some)
+    }
+
+    /// The representative vector x^i of vertex `index`.
+    pub fn vertex_into(&self, index: usize, out: &mut [f64]) {
+        for (k, pts) in self.axes.iter().enumerate() {
+            out[k] = pts[(index / self.strides[k]) % pts.len()];
+        }
+    }
+
+    /// Checks an input's length and values before any table is touched.
+    pub fn check_point(&self, arg: &str, x: &[f64]) -> Result<()> {
+        if x.len() != self.ndim() {
+            return Err(CoreError::new(
+                arg,
+                format!("expected {} coordinates, got {}", self.ndim(), x.len()),
+            ));
+        }
+        check_finite(arg, x)
+    }
+
+    fn cell(&self, k: usize, x: f64) -> AxisCell {
+        let pts = &self.axes[k];
+        let last = pts.len() - 1;
+        let x = x.clamp(pts[0], pts[last]);
+        let lower = match self.even[k] {
+            Some((low, step)) => (((x - low) / step) as usize).min(last - 1),
+            None => pts.partition_point(|&p| p <= x).clamp(1, last) - 1,
+        };
+        // Rounding in the O(1) guess can land one cell off; the points themselves decide.
+        let lower = if x < pts[lower] {
+            lower - 1
+        } else if x > pts[lower + 1] {
+            lower + 1
+        } else {
+            lower
+        };
+        let t = (x - pts[lower]) / (pts[lower + 1] - pts[lower]);
+        AxisCell { lower, t }
+    }
+
+    /// The contribution values of eq. (2)-(3): the 2^n vertices of the hyper cube holding `x`
+    /// and, for each, the volume of the hyper box diagonal to it. Corner `c` takes the upper
+    /// vertex on axis k when bit (n-1-k) of c is set, so indices come out increasing.
+    /// `x` must have been checked with `check_point`.
+    pub fn weights_into(&self, x: &[f64], idx: &mut [usize], w: &mut [f64]) {
+        let n = self.ndim();
+        let mut base = 0usize;
+        let mut cells = [AxisCell { lower: 0, t: 0.0 }; MAX_AXES];
+        for k in 0..n {
+            cells[k] = self.cell(k, x[k]);
+            base += cells[k].lower * self.strides[k];
+        }
+        idx[0] = base;
+        w[0] = 1.0;
+        // Build the 2^n products axis by axis: doubling the filled prefix each time.
+        let mut filled = 1usize;
+        for k in (0..n).rev() {
+            let AxisCell { t, .. } = cells[k];
+            let stride = self.strides[k];
+            for c in 0..filled {
+                idx[filled + c] = idx[c] + stride;
+                w[filled + c] = w[c] * t; // eq. (3), the upper vertex: 1 - |x^i - x| = t
+                w[c] *= 1.0 - t; // eq. (3), the lower vertex
+            }
+            filled *= 2;
+        }
+    }
+
+    /// Convenience form of `weights_into` returning owned vectors.
+    pub fn weights(&self, x: &[f64]) -> (Vec<usize>, Vec<f64>) {
+        let mut idx = vec![0; self.corners()];
+        let mut w = vec![0.0; self.corners()];
+        self.weights_into(x, &mut idx, &mut w);
+        (idx, w)
+    }
+
+    /// The vertex with the largest contribution value, and that value. The contribution
+    /// factorises over the axes, so the nearest vertex on each axis wins; a tie (the input
+    /// exactly between two vertices) goes to the lower one, i.e. the lowest index.
+    pub fn dominant(&self, x: &[f64]) -> (usize, f64) {
+        let mut index = 0usize;
+        let mut value = 1.0;
+        for k in 0..self.ndim() {
+            let AxisCell { lower, t } = self.cell(k, x[k]);
+            let (i, l) = if t > 0.5 {
+                (lower + 1, t)
+            } else {
+                (lower, 1.0 - t)
+            };
+            index += i * self.strides[k];
+            value *= l;
+        }
+        (index, value)
+    }
+
+    /// The index of the representative vector nearest to `x` (largest contribution value).
+    pub fn nearest(&self, x: &[f64]) -> usize {
+        self.dominant(x).0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn paper_state_grid() -> Grid {
+        Grid::uniform(&[0.0, 0.0], &[256.0, 220.0], &[9, 9]).unwrap()
+    }
+
+    #[test]
+    fn flat_index_is_c_order() {
+        let g = Grid::uniform(&[0.0, 0.0, 0.0], &[1.0, 2.0, 3.0], &[2, 3, 4]).unwrap();
+        let mut v = [0.0; 3];
+        g.vertex_into(1 * 12 + 2 * 4 + 3, &mut v);
+        assert_eq!(v, [1.0, 2.0, 3.0]);
+        assert_eq!(g.len(), 24);
+    }
+
+    #[test]
+    fn paper_example_two_dimensional_areas() {
+        // Fig. 1: the four areas of the boxes diagonal to each vertex.
+        let g = Grid::uniform(&[0.0, 0.0], &[1.0, 1.0], &[2, 2]).unwrap();
+        let (idx, w) = g.weights(&[0.25, 0.75]);
+        assert_eq!(idx, vec![0, 1, 2, 3]);
+        let expect = [0.75 * 0.25, 0.75 * 0.75, 0.25 * 0.25, 0.25 * 0.75];
+        for (a, b) in w.iter().zip(expect) {
+            assert!((a - b).abs() < 1e-15);
+        }
+    }
+
+    #[test]
+    fn outside_is_clamped() {
+        let g = paper_state_grid();
+        assert_eq!(g.weights(&[-10.0, 300.0]), g.weights(&[0.0, 220.0]));
+    }
+
+    #[test]
+    fn uneven_cells_use_their_own_width() {
+        let g = Grid::from_points(vec![vec![0.0, 1.0, 5.0]]).unwrap();
+        let (idx, w) = g.weights(&[2.0]);
+        assert_eq!(idx, vec![1, 2]);
+        assert!((w[0] - 0.75).abs() < 1e-15 && (w[1] - 0.25).abs() < 1e-15);
+    }
+
+    #[test]
+    fn rejects_bad_grids() {
+        assert_eq!(Grid::uniform(&[0.0], &[1.0], &[1]).unwrap_err().arg, "num");
+        assert_eq!(Grid::uniform(&[1.0], &[1.0], &[3]).unwrap_err().arg, "low");
+        assert_eq!(
+            Grid::uniform(&[0.0], &[f64::NAN], &[3]).unwrap_err().arg,
+            "high"
+        );
+        assert_eq!(
+            Grid::uniform(&[0.0], &[1.0, 2.0], &[3]).unwrap_err().arg,
+            "high"
+        );
+        assert_eq!(
+            Grid::from_points(vec![vec![0.0, 2.0, 1.0]])
+                .unwrap_err()
+                .arg,
+            "points"
+        );
+        assert_eq!(Grid::from_points(vec![]).unwrap_err().arg, "points");
+        assert!(Grid::from_points(vec![vec![0.0, 1.0]; MAX_AXES + 1]).is_err());
+    }
+
+    #[test]
+    fn dominant_ties_go_to_lowest_index() {
+        let g = Grid::uniform(&[0.0], &[1.0], &[2]).unwrap();
+        assert_eq!(g.dominant(&[0.5]), (0, 0.5));
+        assert_eq!(g.dominant(&[0.50001]).0, 1);
+    }
+
+    fn arb_grid() -> impl Strategy<Value = Grid> {
+        prop::collection::vec(
+            prop::collection::vec(0.01f64..3.0, 1..6).prop_map(|gaps| {
+                let mut pts = vec![-1.0];
+                for g in gaps {
+                    let last = *pts.last().unwrap();
+                    pts.push(last + g);
+                }
+                pts
+            }),
+            1..5,
+        )
+        .prop_map(|axes| Grid::from_points(axes).unwrap())
+    }
+
+    fn arb_grid_and_point() -> impl Strategy<Value = (Grid, Vec<f64>)> {
+        arb_grid().prop_flat_map(|g| {
+            let n = g.ndim();
+            (Just(g), prop::collection::vec(-3.0f64..20.0, n))
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn weights_are_a_partition_of_unity((g, x) in arb_grid_and_point()) {
+            let (idx, w) = g.weights(&x);
+            prop_assert!(w.iter().all(|&v| v >= 0.0)); // eq. (3) is never negative
+            prop_assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12); // eq. (4)
+            prop_assert!(idx.iter().all(|&i| i < g.len()));
+            prop_assert!(idx.windows(2).all(|p| p[0] < p[1]));
+        }
+
+        #[test]
+        fn weights_reproduce_the_input((g, x) in arb_grid_and_point()) {
+            // Multilinear interpolation of the coordinates returns the (clamped) input.
+            let (idx, w) = g.weights(&x);
+            let mut v = vec![0.0; g.ndim()];
+            let mut sum = vec![0.0; g.ndim()];
+            for (&i, &wi) in idx.iter().zip(&w) {
+                g.vertex_into(i, &mut v);
+                for k in 0..g.ndim() { sum[k] += wi * v[k]; }
+            }
+            let (lo, hi) = (g.low(), g.high());
+            for k in 0..g.ndim() {
+                prop_assert!((sum[k] - x[k].clamp(lo[k], hi[k])).abs() < 1e-9);
+            }
+        }
+
+        #[test]
+        fn every_vertex_has_contribution_exactly_one(g in arb_grid(), pick in any::<prop::sample::Index>()) {
+            let i = pick.index(g.len());
+            let mut v = vec![0.0; g.ndim()];
+            g.vertex_into(i, &mut v);
+            let (idx, w) = g.weights(&v);
+            for (&j, &wj) in idx.iter().zip(&w) {
+                prop_assert_eq!(wj, if j == i { 1.0 } else { 0.0 });
+            }
+            prop_assert_eq!(g.dominant(&v), (i, 1.0));
+        }
+
+        #[test]
+        fn dominant_is_the_largest_weight((g, x) in arb_grid_and_point()) {
+            let (idx, w) = g.weights(&x);
+            let (d, wd) = g.dominant(&x);
+            let best = w.iter().cloned().fold(f64::MIN, f64::max);
+            prop_assert!((wd - best).abs() < 1e-12);
+            let pos = idx.iter().position(|&i| i == d).unwrap();
+            prop_assert!((w[pos] - best).abs() < 1e-12);
+        }
+
+        #[test]
+        fn uniform_matches_explicit_points(num in prop::collection::vec(2usize..7, 1..4), x in prop::collection::vec(-0.5f64..1.5, 3)) {
+            let n = num.len();
+            let lo = vec![0.0; n];
+            let hi: Vec<f64> = (0..n).map(|k| 1.0 + k as f64).collect();
+            let g = Grid::uniform(&lo, &hi, &num).unwrap();
+            let h = Grid::from_points(g.axes().to_vec()).unwrap();
+            let (i1, w1) = g.weights(&x[..n]);
+            let (i2, w2) = h.weights(&x[..n]);
+            prop_assert_eq!(i1, i2);
+            for (a, b) in w1.iter().zip(&w2) { prop_assert!((a - b).abs() < 1e-15); }
+        }
+    }
+}

@@ -1,0 +1,843 @@
+//! The paper's "time to update" rule (Takahashi, Takeda and Asada 1999, section 3.3).
+//!
+//! With a rough quantization one physical action held for one camera frame usually does not
+//! change the (quantized) state, and updating Q after every frame underestimates Q
+//! ("state-action deviation problem"). The paper therefore updates eq. 9 only at sampled times:
+//! "the moment when the contribution value of the representative state which has maximum value
+//! reaches the maximum, and the moment when the situation doesn't change for a specific period".
+//! [`UpdateTiming`] is fed the state at every frame and says when to update. It is pure Rust and
+//! works against any [`Dominant`] (the lead's `Grid` implements it: the dominant vertex is the
+//! one with the largest contribution value `w_i(x)` of eq. 2-3, ties to the lowest flat index).
+//!
+//! # The rule, precisely
+//!
+//! Notation: at every frame `t` the *dominant vertex* is `v_t = argmax_i w_i(x_t)` and its value
+//! is `d_t = w_{v_t}(x_t)`. The *anchor* is the frame of the last update (or of [`UpdateTiming::reset`],
+//! which marks the start of an episode: its state is the state "at the last update"); the anchor
+//! vertex is the dominant vertex at the anchor. A *dominance period* is a maximal run of
+//! consecutive frames with the same dominant vertex.
+//!
+//! At each [`UpdateTiming::step`] (one camera frame):
+//!
+//! 1. `frames_since_update` is incremented (it is 0 at the anchor).
+//! 2. **Peak tracking.** If `v_t` differs from the previous frame's dominant vertex, a new
+//!    dominance period starts: the running maximum is `M = d_t`, the detector is *armed*, and
+//!    the period has not fired. Otherwise `M = max(M, d_t)`. `M` is the running maximum of the
+//!    dominant contribution over the frames since the later of (the start of the dominance
+//!    period, the anchor): it is restarted at `d` of the anchor frame at every update.
+//!    After an update the detector is *disarmed* (moving away from the anchor state is not a
+//!    peak: the maximum was at the update itself); it re-arms once `d_t` rises more than
+//!    `hysteresis` above its value at the anchor, or when a new dominance period starts.
+//! 3. **Peak** (`Reason::Peak`) fires at the first frame where, all of:
+//!    - the detector is armed,
+//!    - `d_t < M - hysteresis` (the dominant contribution has fallen strictly more than
+//!      `hysteresis` below its running maximum, while the same vertex is still dominant),
+//!    - no peak has fired yet in this dominance period (one peak per period), and
+//!    - `same_vertex` is `true`, or `v_t` differs from the anchor vertex (by default a peak at the
+//!      vertex of the last update is ignored: the quantized state has not changed since then).
+//!
+//!    Online detection means the peak fires after the frame of the maximum, never at it: on a
+//!    noise-free straight pass by a vertex it fires at the first frame after the closest one at
+//!    which the fall exceeds `hysteresis`, i.e. the very next frame with `hysteresis = 0`, and at
+//!    most two frames after the closest frame when `hysteresis` is below the per-frame change of
+//!    `d` (the frame after the closest one can sit almost as close on the other side). If the dominance period ends before `d` has
+//!    fallen by more than `hysteresis` (a fast pass, or a pass through a corner), there is no
+//!    peak for that vertex; the timeout still bounds the interval.
+//! 4. **Timeout** (`Reason::Timeout`): "the situation doesn't change" means *no update for
+//!    `timeout` frames*: it fires when `frames_since_update` reaches `timeout`, whatever the
+//!    state did, so an interval is never longer than `timeout` frames. A standing state with
+//!    `timeout = 30` fires at frames 30, 60, 90, ... after the anchor.
+//! 5. **Terminal** (`Reason::Terminal`): a terminal frame (goal, ball lost, ...) always fires.
+//!
+//! Priority when several apply on one frame: `Terminal`, then `Peak`, then `Timeout`. Whenever
+//! a step fires, the timing re-anchors at `x_t`: `frames_since_update = 0`, the anchor vertex is
+//! `v_t`, `M = d_t` and the detector is disarmed (the dominance period itself continues, so it
+//! cannot fire a second peak).
+//!
+//! An experience is then (x at the anchor, the action held since, the reward, x now, terminal).
+//!
+//! Calling [`UpdateTiming::step`] before any [`UpdateTiming::reset`] anchors at that state as
+//! [`UpdateTiming::reset`] would and fires only if `terminal` is set.
+
+use thiserror::Error;
+
+/// What [`UpdateTiming`] needs of a grid: for a state `x`, the dominant vertex (largest
+/// contribution value of eq. 2-3, ties to the lowest flat index) and its contribution value.
+pub trait Dominant {
+    /// `(flat vertex index, contribution value in [0, 1])` of the dominant vertex of `x`.
+    fn dominant(&self, x: &[f64]) -> (usize, f64);
+}
+
+impl<T: Dominant + ?Sized> Dominant for &T {
+    fn dominant(&self, x: &[f64]) -> (usize, f64) {
+        (**self).dominant(x)
+    }
+}
+
+/// Why a step fired (see the module documentation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Reason {
+    /// The dominant contribution value passed its maximum (paper 3.3, first case).
+    Peak,
+    /// No update for `timeout` frames (paper 3.3, "the situation doesn't change").
+    Timeout,
+    /// A terminal frame: always ends an interval.
+    Terminal,
+}
+
+impl Reason {
+    /// `"peak"`, `"timeout"` or `"terminal"` (the Python `UpdateTiming.reason` strings).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Reason::Peak => "peak",
+            Reason::Timeout => "timeout",
+            Reason::Terminal => "terminal",
+        }
+    }
+}
+
+impl std::fmt::Display for Reason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// Invalid arguments to [`UpdateTiming`].
+#[derive(Clone, Debug, PartialEq, Error)]
+pub enum TimingError {
+    /// `timeout` must be at least 1.
+    #[error("timeout must be >= 1 frame, got {0}")]
+    Timeout(usize),
+    /// `hysteresis` must be finite and non-negative.
+    #[error("hysteresis must be finite and >= 0, got {0}")]
+    Hysteresis(f64),
+    /// The state dimension `n` of a trajectory must be at least 1.
+    #[error("trajectory state dimension n must be >= 1, got 0")]
+    Dimension,
+    /// A row-major trajectory's length must be a multiple of `n`.
+    #[error("trajectory length {len} is not a multiple of the state dimension {n}")]
+    TrajectoryLength {
+        /// total number of values given
+        len: usize,
+        /// state dimension
+        n: usize,
+    },
+}
+
+/// Online "time to update" detector of the paper's section 3.3 (rule in the module docs).
+#[derive(Clone, Debug)]
+pub struct UpdateTiming {
+    timeout: usize,
+    hysteresis: f64,
+    same_vertex: bool,
+    started: bool,
+    frames_since_update: usize,
+    /// dominant vertex at the last frame fed
+    current_vertex: usize,
+    /// dominant vertex at the last update (anchor)
+    anchor_vertex: usize,
+    /// dominant contribution value at the anchor
+    anchor_value: f64,
+    /// running maximum of the dominant contribution since max(period start, anchor)
+    running_max: f64,
+    armed: bool,
+    period_fired: bool,
+    last_reason: Option<Reason>,
+}
+
+impl UpdateTiming {
+    /// A detector that fires on peaks (falls of more than `hysteresis` below the running
+    /// maximum), after `timeout` frames without an update, and on terminal frames.
+    /// `same_vertex = true` also counts a peak at the vertex of the last update.
+    pub fn new(timeout: usize, hysteresis: f64, same_vertex: bool) -> Result<Self, TimingError> {
+        if timeout < 1 {
+            return Err(TimingError::Timeout(timeout));
+        }
+        if !hysteresis.is_finite() || hysteresis < 0.0 {
+            return Err(TimingError::Hysteresis(hysteresis));
+        }
+        Ok(Self {
+            timeout,
+            hysteresis,
+            same_vertex,
+            started: false,
+            frames_since_update: 0,
+            current_vertex: 0,
+            anchor_vertex: 0,
+            anchor_value: 0.0,
+            running_max: 0.0,
+            armed: false,
+            period_fired: false,
+            last_reason: None,
+        })
+    }
+
+    /// Start of an episode: `x` is the state "at the last update" (the anchor).
+    /// A new dominance period starts at `x`, and the detector is disarmed.
+    pub fn reset(&mut self, g: &impl Dominant, x: &[f64]) {
+        let (v, w) = g.dominant(x);
+        self.started = true;
+        self.current_vertex = v;
+        self.period_fired = false;
+        self.last_reason = None;
+        self.anchor(v, w);
+    }
+
+    fn anchor(&mut self, v: usize, w: f64) {
+        self.frames_since_update = 0;
+        self.anchor_vertex = v;
+        self.anchor_value = w;
+        self.running_max = w;
+        self.armed = false;
+    }
+
+    /// Feed one frame; `Some(reason)` means "update now" (the timing then re-anchors at `x`).
+    pub fn step(&mut self, g: &impl Dominant, x: &[f64], terminal: bool) -> Option<Reason> {
+        if !self.started {
+            self.reset(g, x);
+            let r = if terminal {
+                Some(Reason::Terminal)
+            } else {
+                None
+            };
+            self.last_reason = r;
+            return r;
+        }
+        let (v, w) = g.dominant(x);
+        self.frames_since_update = self.frames_since_update.saturating_add(1);
+        if v != self.current_vertex {
+            self.current_vertex = v;
+            self.running_max = w;
+            self.armed = true;
+            self.period_fired = false;
+        } else {
+            if w > self.running_max {
+                self.running_max = w;
+            }
+            if !self.armed && w > self.anchor_value + self.hysteresis {
+                self.armed = true;
+            }
+        }
+        let peak = self.armed
+            && !self.period_fired
+            && w < self.running_max - self.hysteresis
+            && (self.same_vertex || v != self.anchor_vertex);
+        let reason = if terminal {
+            Some(Reason::Terminal)
+        } else if peak {
+            Some(Reason::Peak)
+        } else if self.frames_since_update >= self.timeout {
+            Some(Reason::Timeout)
+        } else {
+            None
+        };
+        if let Some(r) = reason {
+            if r == Reason::Peak {
+                self.period_fired = true;
+            }
+            self.anchor(v, w);
+        }
+        self.last_reason = reason;
+        reason
+    }
+
+    /// Frames fed since the last update (0 right after an update or a reset).
+    pub fn frames_since_update(&self) -> usize {
+        self.frames_since_update
+    }
+
+    /// Dominant vertex of the last state fed (by `reset` or `step`).
+    pub fn dominant_vertex(&self) -> usize {
+        self.current_vertex
+    }
+
+    /// Dominant vertex at the last update (or reset).
+    pub fn anchor_vertex(&self) -> usize {
+        self.anchor_vertex
+    }
+
+    /// Why the last `step` fired; `None` if it did not fire (or after `reset`).
+    pub fn last_reason(&self) -> Option<Reason> {
+        self.last_reason
+    }
+
+    /// The `timeout` in frames.
+    pub fn timeout(&self) -> usize {
+        self.timeout
+    }
+
+    /// The `hysteresis` on the contribution value.
+    pub fn hysteresis(&self) -> f64 {
+        self.hysteresis
+    }
+
+    /// Whether a peak at the vertex of the last update counts.
+    pub fn same_vertex(&self) -> bool {
+        self.same_vertex
+    }
+
+    /// Offline segmentation of a trajectory (row-major `T x n`): the frame indices that fire,
+    /// using a fresh detector with this one's settings (`self` is not changed). Row 0 is the
+    /// reset state and never fires; rows 1.. are stepped with `terminal = false`.
+    /// A trailing partial row is ignored and `n == 0` gives no frames; see
+    /// [`UpdateTiming::try_fire_times`] for a checked version.
+    pub fn fire_times(&self, g: &impl Dominant, trajectory: &[f64], n: usize) -> Vec<usize> {
+        if n == 0 {
+            return Vec::new();
+        }
+        let mut t = self.clone();
+        let mut out = Vec::new();
+        for (i, x) in trajectory.chunks_exact(n).enumerate() {
+            if i == 0 {
+                t.reset(g, x);
+            } else if t.step(g, x, false).is_some() {
+                out.push(i);
+            }
+        }
+        out
+    }
+
+    /// [`UpdateTiming::fire_times`] with an error for `n == 0` or a length not a multiple of `n`.
+    pub fn try_fire_times(
+        &self,
+        g: &impl Dominant,
+        trajectory: &[f64],
+        n: usize,
+    ) -> Result<Vec<usize>, TimingError> {
+        if n == 0 {
+            return Err(TimingError::Dimension);
+        }
+        if !trajectory.len().is_multiple_of(n) {
+            return Err(TimingError::TrajectoryLength {
+                len: trajectory.len(),
+                n,
+            });
+        }
+        Ok(self.fire_times(g, trajectory, n))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Toy grid: unit lattice on Z^n (eq. 3 with unit cells). Dominant vertex = rounded
+    /// coordinate on each axis (ties to the lower vertex), value = prod_k (1 - |x_k - round(x_k)|).
+    /// `width` is the number of vertices per axis for the flat index (C order, last axis fastest);
+    /// coordinates are expected in [0, width - 1].
+    struct Lattice {
+        width: usize,
+    }
+
+    fn round_down_ties(x: f64) -> f64 {
+        (x - 0.5).ceil()
+    }
+
+    impl Dominant for Lattice {
+        fn dominant(&self, x: &[f64]) -> (usize, f64) {
+            let mut idx = 0usize;
+            let mut w = 1.0;
+            for &xk in x {
+                let r = round_down_ties(xk);
+                idx = idx * self.width + r as usize;
+                w *= 1.0 - (xk - r).abs();
+            }
+            (idx, w)
+        }
+    }
+
+    const G: Lattice = Lattice { width: 10 };
+
+    fn timing(timeout: usize, h: f64, same: bool) -> UpdateTiming {
+        UpdateTiming::new(timeout, h, same).unwrap()
+    }
+
+    /// Straight line from a to b in `frames` + 1 frames (row-major).
+    fn line(a: &[f64], b: &[f64], frames: usize) -> Vec<f64> {
+        let mut out = Vec::new();
+        for t in 0..=frames {
+            let s = t as f64 / frames as f64;
+            for k in 0..a.len() {
+                out.push(a[k] + s * (b[k] - a[k]));
+            }
+        }
+        out
+    }
+
+    /// Deterministic noise in [-amp, amp].
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self, amp: f64) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let u = (self.0 >> 11) as f64 / (1u64 << 53) as f64;
+            amp * (2.0 * u - 1.0)
+        }
+    }
+
+    fn rows(traj: &[f64], n: usize) -> Vec<&[f64]> {
+        traj.chunks_exact(n).collect()
+    }
+
+    /// Frame with the largest contribution of vertex `v` over the trajectory (last one on ties).
+    fn closest_frame(traj: &[f64], n: usize, v: usize) -> usize {
+        let mut best = (0, f64::NEG_INFINITY);
+        for (t, x) in rows(traj, n).iter().enumerate() {
+            let (dv, w) = G.dominant(x);
+            if dv == v && w >= best.1 {
+                best = (t, w);
+            }
+        }
+        best.0
+    }
+
+    #[test]
+    fn new_validates() {
+        assert_eq!(
+            UpdateTiming::new(0, 0.01, false).unwrap_err(),
+            TimingError::Timeout(0)
+        );
+        assert!(matches!(
+            UpdateTiming::new(1, -0.1, false),
+            Err(TimingError::Hysteresis(_))
+        ));
+        assert!(matches!(
+            UpdateTiming::new(1, f64::NAN, false),
+            Err(TimingError::Hysteresis(_))
+        ));
+        assert!(matches!(
+            UpdateTiming::new(1, f64::INFINITY, false),
+            Err(TimingError::Hysteresis(_))
+        ));
+        let t = UpdateTiming::new(1, 0.0, true).unwrap();
+        assert_eq!(
+            (t.timeout(), t.hysteresis(), t.same_vertex()),
+            (1, 0.0, true)
+        );
+        assert!(UpdateTiming::new(0, 0.0, false)
+            .unwrap_err()
+            .to_string()
+            .contains("timeout"));
+        assert!(UpdateTiming::new(3, -1.0, false)
+            .unwrap_err()
+            .to_string()
+            .contains("hysteresis"));
+    }
+
+    /// The frame at which an online detector with hysteresis `h` must fire after the closest
+    /// frame `c` of vertex `v`: the first `t > c` with `w_v(c) - w_v(t) > h`.
+    fn expected_peak(traj: &[f64], n: usize, c: usize, h: f64) -> usize {
+        let r = rows(traj, n);
+        let m = G.dominant(r[c]).1;
+        (c + 1..r.len())
+            .find(|&t| m - G.dominant(r[t]).1 > h)
+            .unwrap()
+    }
+
+    #[test]
+    fn straight_pass_1d_fires_once_near_closest_approach() {
+        // many phases of the sampling relative to the vertex at x = 3; step ~ 0.031 per frame
+        for k in 0..37 {
+            let start = 2.2 + 0.001 * k as f64;
+            let traj = line(&[start], &[3.45], 40);
+            let c = closest_frame(&traj, 1, 3);
+            // hysteresis 0: the very next frame
+            let fires = timing(1000, 0.0, false).fire_times(&G, &traj, 1);
+            assert_eq!(fires, vec![c + 1], "phase {k}");
+            // hysteresis below the per-frame change: first frame whose fall exceeds it, <= c + 2
+            let fires = timing(1000, 0.01, false).fire_times(&G, &traj, 1);
+            assert_eq!(fires.len(), 1, "phase {k}: {fires:?}");
+            assert_eq!(fires[0], expected_peak(&traj, 1, c, 0.01), "phase {k}");
+            assert!(
+                fires[0] > c && fires[0] <= c + 2,
+                "phase {k}: fire {} closest {c}",
+                fires[0]
+            );
+        }
+    }
+
+    #[test]
+    fn straight_pass_reverse_and_symmetric_sampling() {
+        // moving down, sampled (nearly) symmetrically around the vertex: two frames tie
+        let traj = line(&[3.6], &[2.55], 21); // step 0.05: frames near 3.025 and 2.975
+        let c = closest_frame(&traj, 1, 3);
+        let fires = timing(1000, 0.01, false).fire_times(&G, &traj, 1);
+        assert_eq!(fires.len(), 1, "{fires:?}");
+        assert!(
+            fires[0] > c && fires[0] <= c + 2,
+            "fire {fires:?} closest {c}"
+        );
+        assert_eq!(fires[0], expected_peak(&traj, 1, c, 0.01));
+    }
+
+    #[test]
+    fn straight_pass_2d_fires_once_near_closest_approach() {
+        // vertex (4, 5): flat index 45; passes along x, diagonal, and along y
+        for (a, b) in [
+            ([3.3, 5.3], [4.45, 5.3]),
+            ([3.3, 4.3], [4.4, 5.4]),
+            ([4.3, 5.7], [4.3, 4.55]),
+        ] {
+            let traj = line(&a, &b, 50);
+            let c = closest_frame(&traj, 2, 45);
+            let fires = timing(1000, 0.0, false).fire_times(&G, &traj, 2);
+            assert_eq!(fires, vec![c + 1], "{a:?}->{b:?}");
+            let t = timing(1000, 0.005, false);
+            let fires = t.fire_times(&G, &traj, 2);
+            assert_eq!(fires.len(), 1, "{a:?}->{b:?}: {fires:?}");
+            assert!(
+                fires[0] > c && fires[0] <= c + 2,
+                "{a:?}->{b:?}: fire {fires:?} closest {c}"
+            );
+            assert_eq!(fires[0], expected_peak(&traj, 2, c, 0.005));
+            let mut u = t.clone();
+            let r = rows(&traj, 2);
+            u.reset(&G, r[0]);
+            for (i, x) in r.iter().enumerate().skip(1) {
+                let got = u.step(&G, x, false);
+                if i == fires[0] {
+                    assert_eq!(got, Some(Reason::Peak));
+                    assert_eq!(u.last_reason(), Some(Reason::Peak));
+                    assert_eq!(u.anchor_vertex(), 45);
+                    assert_eq!(u.frames_since_update(), 0);
+                } else {
+                    assert_eq!(got, None);
+                    assert_eq!(u.last_reason(), None);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn pass_by_several_vertices_fires_once_each() {
+        let traj = line(&[1.2], &[5.4], 84); // step 0.05, passes 2, 3, 4, 5
+        let fires = timing(1000, 0.01, false).fire_times(&G, &traj, 1);
+        assert_eq!(fires.len(), 4, "{fires:?}");
+        for (f, v) in fires.iter().zip(2..) {
+            let c = closest_frame(&traj, 1, v);
+            assert!(*f > c && *f <= c + 2, "vertex {v}: fire {f} closest {c}");
+        }
+    }
+
+    #[test]
+    fn standing_state_fires_at_timeout_exactly() {
+        for x in [[3.0, 3.0], [3.2, 4.9], [0.5, 0.5]] {
+            let traj: Vec<f64> = (0..100).flat_map(|_| x).collect();
+            let t = timing(30, 0.01, true);
+            assert_eq!(t.fire_times(&G, &traj, 2), vec![30, 60, 90], "{x:?}");
+            let mut u = t.clone();
+            u.reset(&G, &x);
+            for i in 1..=30 {
+                let r = u.step(&G, &x, false);
+                if i < 30 {
+                    assert_eq!(r, None);
+                    assert_eq!(u.frames_since_update(), i);
+                } else {
+                    assert_eq!(r, Some(Reason::Timeout));
+                    assert_eq!(u.last_reason(), Some(Reason::Timeout));
+                    assert_eq!(u.frames_since_update(), 0);
+                }
+            }
+        }
+        // timeout = 1 fires on every frame
+        let traj = vec![2.0; 6];
+        assert_eq!(
+            timing(1, 0.0, false).fire_times(&G, &traj, 1),
+            vec![1, 2, 3, 4, 5]
+        );
+    }
+
+    #[test]
+    fn timeout_counts_from_the_last_update() {
+        // pass vertex 3 (peak), then stand still: timeout 30 frames after the peak
+        let mut traj = line(&[2.4], &[3.3], 18); // step 0.05
+        let last = *traj.last().unwrap();
+        traj.extend(std::iter::repeat_n(last, 70));
+        let fires = timing(30, 0.01, false).fire_times(&G, &traj, 1);
+        assert_eq!(fires.len(), 3, "{fires:?}");
+        assert_eq!(fires[1], fires[0] + 30);
+        assert_eq!(fires[2], fires[0] + 60);
+    }
+
+    #[test]
+    fn terminal_always_fires() {
+        let mut t = timing(30, 0.01, false);
+        t.reset(&G, &[3.0]);
+        assert_eq!(t.step(&G, &[3.0], true), Some(Reason::Terminal));
+        assert_eq!(t.last_reason(), Some(Reason::Terminal));
+        assert_eq!(t.frames_since_update(), 0);
+        assert_eq!(t.step(&G, &[3.0], true), Some(Reason::Terminal));
+        // in the middle of a rise
+        t.reset(&G, &[2.2]);
+        assert_eq!(t.step(&G, &[2.7], false), None);
+        assert_eq!(t.step(&G, &[2.8], true), Some(Reason::Terminal));
+        // a terminal frame that is also a peak frame reports Terminal
+        let mut t = timing(30, 0.01, false);
+        t.reset(&G, &[2.4]);
+        for x in [2.6, 2.8, 3.0] {
+            assert_eq!(t.step(&G, &[x], false), None);
+        }
+        assert_eq!(t.step(&G, &[3.2], true), Some(Reason::Terminal));
+        // ...and re-anchors: no peak follows for this dominance period
+        assert_eq!(t.step(&G, &[3.4], false), None);
+        // a terminal frame that is also a timeout frame reports Terminal
+        let mut t = timing(2, 0.01, false);
+        t.reset(&G, &[1.0]);
+        assert_eq!(t.step(&G, &[1.0], false), None);
+        assert_eq!(t.step(&G, &[1.0], true), Some(Reason::Terminal));
+    }
+
+    #[test]
+    fn step_before_reset_anchors() {
+        let mut t = timing(3, 0.01, false);
+        assert_eq!(t.step(&G, &[3.0], false), None);
+        assert_eq!(t.frames_since_update(), 0);
+        assert_eq!(t.dominant_vertex(), 3);
+        assert_eq!(t.anchor_vertex(), 3);
+        assert_eq!(t.step(&G, &[3.0], false), None);
+        assert_eq!(t.step(&G, &[3.0], false), None);
+        assert_eq!(t.step(&G, &[3.0], false), Some(Reason::Timeout));
+        let mut t = timing(3, 0.01, false);
+        assert_eq!(t.step(&G, &[3.0], true), Some(Reason::Terminal));
+    }
+
+    #[test]
+    fn hysteresis_suppresses_noise_at_a_dominance_boundary() {
+        // standing on the boundary between vertices 2 and 3, with noise: dominance flips often
+        let mut rng = Lcg(7);
+        let traj: Vec<f64> = (0..400).map(|_| 2.5 + rng.next(0.004)).collect();
+        let quiet = timing(10_000, 0.01, false).fire_times(&G, &traj, 1);
+        assert!(quiet.is_empty(), "{quiet:?}");
+        let noisy = timing(10_000, 0.0, false).fire_times(&G, &traj, 1);
+        assert!(
+            noisy.len() > 10,
+            "hysteresis 0 should fire on noise: {noisy:?}"
+        );
+    }
+
+    #[test]
+    fn hysteresis_suppresses_noise_standing_near_a_vertex() {
+        // standing near the anchor vertex with noise; same_vertex = true so only hysteresis helps
+        let mut rng = Lcg(11);
+        let traj: Vec<f64> = (0..400)
+            .flat_map(|_| [4.0 + rng.next(0.004), 6.0 + rng.next(0.004)])
+            .collect();
+        let quiet = timing(10_000, 0.01, true).fire_times(&G, &traj, 2);
+        assert!(quiet.is_empty(), "{quiet:?}");
+        let noisy = timing(10_000, 0.0, true).fire_times(&G, &traj, 2);
+        assert_eq!(
+            noisy.len(),
+            1,
+            "h = 0: one (false) peak per period: {noisy:?}"
+        );
+    }
+
+    #[test]
+    fn hysteresis_gives_one_fire_on_a_noisy_pass() {
+        let amp = 0.004;
+        let h = 0.01;
+        let step = 0.005;
+        for seed in 1..20u64 {
+            let mut rng = Lcg(seed);
+            // from vertex 2's region (the reset's vertex) past vertex 3; x = 3 at frame 140
+            let clean = line(&[2.3], &[3.45], 230);
+            let traj: Vec<f64> = clean.iter().map(|x| x + rng.next(amp)).collect();
+            let fires = timing(10_000, h, false).fire_times(&G, &traj, 1);
+            assert_eq!(fires.len(), 1, "seed {seed}: {fires:?}");
+            // after the closest approach, within the frames the value needs to fall by h + noise
+            let lag = ((h + 2.0 * amp) / step).ceil() as usize + 1;
+            assert!(
+                fires[0] > 140 && fires[0] <= 140 + lag,
+                "seed {seed}: {fires:?}"
+            );
+            // without hysteresis the noise on the way up fires early
+            let early = timing(10_000, 0.0, false).fire_times(&G, &traj, 1);
+            assert!(early[0] < 140 || early.len() > 1, "seed {seed}: {early:?}");
+        }
+    }
+
+    #[test]
+    fn same_vertex_false_ignores_second_peak_at_last_update_vertex() {
+        // pass 3 (peak at 3), graze the region of 4 without a peak there (0.502, then back
+        // across the boundary: a fall of 0.005 from 0.502 happens in vertex 3's region), then
+        // come back across 3 again
+        let mut traj: Vec<f64> = (0..=220).map(|t| 2.4 + 0.005 * t as f64).collect(); // x=3 at 120
+        traj.push(3.502);
+        traj.extend((0..190).map(|t| 3.497 - 0.005 * t as f64)); // frame 222 + t
+        let c2 = 222 + 99; // x = 3.002 at frame 321, closest to 3
+        let h = 0.004;
+        let once = timing(10_000, h, false).fire_times(&G, &traj, 1);
+        assert_eq!(once.len(), 1, "{once:?}");
+        assert!(once[0] > 120 && once[0] <= 122, "{once:?}");
+        let twice = timing(10_000, h, true).fire_times(&G, &traj, 1);
+        assert_eq!(twice.len(), 2, "{twice:?}");
+        assert_eq!(twice[0], once[0]);
+        assert_eq!(closest_frame(&traj[222..], 1, 3) + 222, c2);
+        assert!(twice[1] > c2 && twice[1] <= c2 + 2, "{twice:?}");
+        // a peak at a vertex other than the last update's fires normally with same_vertex=false:
+        // here the region of 4 is entered fully, so 4 peaks, and then 3 is no longer the anchor
+        let mut traj: Vec<f64> = (0..=260).map(|t| 2.4 + 0.005 * t as f64).collect(); // to 3.7
+        traj.extend((1..250).map(|t| 3.7 - 0.005 * t as f64));
+        let fires = timing(10_000, h, false).fire_times(&G, &traj, 1);
+        assert_eq!(fires.len(), 3, "{fires:?}"); // 3, 4 (turning point), 3 again
+    }
+
+    #[test]
+    fn same_vertex_false_ignores_peak_after_timeout_at_that_vertex() {
+        // a slow approach: the timeout fires while vertex 3 is dominant and rising, so the
+        // following peak is at the last update's vertex
+        let traj = line(&[2.6], &[3.4], 80); // step 0.01, x = 3 at frame 40
+        let t = timing(30, 0.005, false);
+        let fires = t.fire_times(&G, &traj, 1);
+        assert_eq!(fires, vec![30, 60], "{fires:?}");
+        let t = timing(30, 0.005, true);
+        let fires = t.fire_times(&G, &traj, 1);
+        assert_eq!(fires, vec![30, 41, 71], "{fires:?}");
+    }
+
+    #[test]
+    fn reset_is_an_update_moving_away_is_not_a_peak() {
+        // start at vertex 3 and move away (still dominant): no peak even with same_vertex
+        let traj = line(&[3.0], &[3.45], 45);
+        assert!(timing(1000, 0.01, true).fire_times(&G, &traj, 1).is_empty());
+        // rises by less than h after the reset then falls: no peak
+        let mut t = timing(1000, 0.01, true);
+        t.reset(&G, &[2.9]);
+        for x in [2.904, 2.908, 2.9, 2.85, 2.8, 2.7, 2.6] {
+            assert_eq!(t.step(&G, &[x], false), None, "x = {x}");
+        }
+        // rises by more than h after the reset then falls: a peak (same_vertex) at the max
+        let mut t = timing(1000, 0.01, true);
+        t.reset(&G, &[2.8]);
+        for x in [2.85, 2.9, 2.95, 3.0] {
+            assert_eq!(t.step(&G, &[x], false), None, "x = {x}");
+        }
+        assert_eq!(t.step(&G, &[3.05], false), Some(Reason::Peak));
+        // ...but not with same_vertex = false: 3 was the reset's vertex
+        let mut t = timing(1000, 0.01, false);
+        t.reset(&G, &[2.8]);
+        for x in [2.85, 2.9, 2.95, 3.0, 3.05, 3.1, 3.2, 3.3] {
+            assert_eq!(t.step(&G, &[x], false), None, "x = {x}");
+        }
+    }
+
+    #[test]
+    fn accessors_track_state() {
+        let mut t = timing(100, 0.01, false);
+        t.reset(&G, &[2.2, 7.1]);
+        assert_eq!(t.dominant_vertex(), 27);
+        assert_eq!(t.anchor_vertex(), 27);
+        assert_eq!(t.frames_since_update(), 0);
+        assert_eq!(t.last_reason(), None);
+        assert_eq!(t.step(&G, &[2.6, 7.1], false), None);
+        assert_eq!(t.dominant_vertex(), 37);
+        assert_eq!(t.anchor_vertex(), 27);
+        assert_eq!(t.frames_since_update(), 1);
+        for x in [2.8, 3.0] {
+            assert_eq!(t.step(&G, &[x, 7.1], false), None);
+        }
+        assert_eq!(t.step(&G, &[3.2, 7.1], false), Some(Reason::Peak));
+        assert_eq!(t.anchor_vertex(), 37);
+        assert_eq!(t.step(&G, &[3.3, 7.1], false), None);
+        assert_eq!(t.last_reason(), None);
+        assert_eq!(t.frames_since_update(), 1);
+        // reset clears the reason and the counter
+        t.reset(&G, &[5.0, 5.0]);
+        assert_eq!(
+            (
+                t.frames_since_update(),
+                t.last_reason(),
+                t.dominant_vertex()
+            ),
+            (0, None, 55)
+        );
+        let u = t.clone();
+        assert_eq!(format!("{u:?}"), format!("{t:?}"));
+        assert_eq!(Reason::Peak.to_string(), "peak");
+        assert_eq!(Reason::Timeout.as_str(), "timeout");
+        assert_eq!(Reason::Terminal.as_str(), "terminal");
+    }
+
+    #[test]
+    fn fire_times_matches_step_loop_and_leaves_self_alone() {
+        let mut rng = Lcg(3);
+        let n = 2;
+        let traj: Vec<f64> = {
+            let mut x = [4.5, 4.5];
+            let mut v = [0.0, 0.0];
+            let mut out = Vec::new();
+            for _ in 0..500 {
+                for k in 0..n {
+                    v[k] = 0.9 * v[k] + rng.next(0.02);
+                    x[k] = (x[k] + v[k]).clamp(0.0, 9.0);
+                }
+                out.extend_from_slice(&x);
+            }
+            out
+        };
+        for (timeout, h, same) in [(30, 0.01, false), (7, 0.0, true), (1000, 0.05, false)] {
+            let mut t = timing(timeout, h, same);
+            t.reset(&G, &[1.0, 1.0]);
+            t.step(&G, &[1.2, 1.0], false);
+            let before = format!("{t:?}");
+            let fires = t.fire_times(&G, &traj, n);
+            assert_eq!(format!("{t:?}"), before);
+            let mut u = timing(timeout, h, same);
+            let r = rows(&traj, n);
+            u.reset(&G, r[0]);
+            let mut expect = Vec::new();
+            let mut last = 0;
+            for (i, x) in r.iter().enumerate().skip(1) {
+                if let Some(reason) = u.step(&G, x, false) {
+                    assert_ne!(reason, Reason::Terminal);
+                    expect.push(i);
+                    assert!(i - last <= timeout);
+                    last = i;
+                }
+            }
+            assert_eq!(fires, expect);
+            if timeout < 1000 {
+                assert!(!fires.is_empty());
+            }
+            assert_eq!(t.try_fire_times(&G, &traj, n).unwrap(), fires);
+        }
+    }
+
+    #[test]
+    fn fire_times_edge_cases() {
+        let t = timing(2, 0.01, false);
+        assert!(t.fire_times(&G, &[], 1).is_empty());
+        assert!(t.fire_times(&G, &[1.0], 1).is_empty());
+        assert!(t.fire_times(&G, &[1.0, 2.0], 0).is_empty());
+        // trailing partial row ignored
+        assert_eq!(
+            t.fire_times(&G, &[1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0], 2),
+            vec![2]
+        );
+        assert_eq!(
+            t.try_fire_times(&G, &[1.0, 2.0], 0),
+            Err(TimingError::Dimension)
+        );
+        assert_eq!(
+            t.try_fire_times(&G, &[1.0, 2.0, 3.0], 2),
+            Err(TimingError::TrajectoryLength { len: 3, n: 2 })
+        );
+    }
+
+    #[test]
+    fn nan_state_does_not_panic() {
+        struct NanGrid;
+        impl Dominant for NanGrid {
+            fn dominant(&self, _x: &[f64]) -> (usize, f64) {
+                (0, f64::NAN)
+            }
+        }
+        let mut t = timing(3, 0.01, true);
+        t.reset(&NanGrid, &[0.0]);
+        assert_eq!(t.step(&NanGrid, &[0.0], false), None);
+        assert_eq!(t.step(&NanGrid, &[0.0], false), None);
+        assert_eq!(t.step(&NanGrid, &[0.0], false), Some(Reason::Timeout));
+    }
+}

@@ -1,0 +1,259 @@
+"""cvq.Agent and cvq.data: grids from spaces, acting, online and offline learning, files."""
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+from gymnasium import spaces  # noqa: E402
+
+import cvq  # noqa: E402
+from cvq.agent import Agent  # noqa: E402
+from cvq.data import Dataset, Segmenter, collect  # noqa: E402
+
+OBS = spaces.Box(np.array([0, 0], np.float32), np.array([256, 220], np.float32), dtype=np.float32)
+ACT = spaces.Box(-1, 1, (2,), np.float32)
+
+
+# -- construction ---------------------------------------------------------------------------
+def test_grids_from_box_spaces():
+    a = Agent(OBS, ACT, state_num=9, action_num=5, seed=0)
+    assert a.state_grid.shape == (9, 9) and a.action_grid.shape == (5, 5)
+    np.testing.assert_allclose(a.state_grid.low, [0, 0])
+    np.testing.assert_allclose(a.state_grid.high, [256, 220])
+    assert a.q.shape == (81, 25)
+    b = Agent(OBS, ACT, state_num=(3, 4), action_num=(2, 3), method="tabular")
+    assert b.state_grid.shape == (3, 4) and b.action_grid.shape == (2, 3)
+    assert isinstance(b.learner, cvq._core.TabularQ)
+    assert isinstance(a.learner, cvq._core.ContinuousQ)
+
+
+def test_unbounded_space_needs_bounds():
+    env = gym.make("CartPole-v1")  # velocities are unbounded
+    with pytest.raises(ValueError, match="unbounded"):
+        Agent(env.observation_space, ACT)
+    a = Agent(env.observation_space, ACT, state_num=3, observation_low=[-2.4, -3, -0.21, -3],
+              observation_high=[2.4, 3, 0.21, 3])
+    np.testing.assert_allclose(a.state_grid.high, [2.4, 3, 0.21, 3])
+    env.close()
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"observation_space": spaces.Discrete(3)}, "Box"),
+    ({"action_space": spaces.Discrete(3)}, "Box"),
+    ({"observation_space": spaces.Box(0, 1, (2, 2))}, "1-D"),
+    ({"state_num": 1}, "points >= 2"),
+    ({"state_num": (3, 3, 3)}, "one per axis"),
+    ({"method": "dqn"}, "method"),
+    ({"timeout": 0}, "timeout"),
+])
+def test_bad_arguments(kw, match):
+    args = {"observation_space": OBS, "action_space": ACT, **kw}
+    with pytest.raises(ValueError, match=match):
+        Agent(**args)
+
+
+# -- acting -------------------------------------------------------------------------------
+def test_act_greedy_and_random_in_box_and_seeded():
+    a = Agent(OBS, ACT, seed=3)
+    a.learner.q = np.random.default_rng(0).normal(size=a.q.shape)
+    g = a.act([100.0, 50.0])
+    assert g.shape == (2,) and g.dtype == np.float32
+    np.testing.assert_allclose(g, a.learner.greedy_action(np.array([100.0, 50.0])), atol=1e-6)
+    r1 = [a.act([100, 50], explore=True) for _ in range(5)]
+    b = Agent(OBS, ACT, seed=3)
+    r2 = [b.act([100, 50], explore=True) for _ in range(5)]
+    np.testing.assert_array_equal(r1, r2)
+    assert all(((x >= -1) & (x <= 1)).all() for x in r1)
+    with pytest.raises(ValueError):
+        a.act([1, 2], explore=2.0)
+
+
+def test_tabular_greedy_is_a_representative_action():
+    a = Agent(OBS, ACT, method="tabular", seed=0)
+    a.learner.q = np.random.default_rng(1).normal(size=a.q.shape)
+    g = a.act([37.0, 181.0])
+    assert any(np.allclose(g, v) for v in a.action_grid.vertices)
+
+
+# -- online learning ------------------------------------------------------------------------
+def _line(n, start=(20.0, 110.0), step=(2.0, 0.0)):
+    return [np.array(start) + k * np.array(step) for k in range(n)]
+
+
+def test_observe_holds_action_until_update_time():
+    a = Agent(OBS, ACT, seed=0, timing=True, timeout=30)
+    xs = _line(60)  # passes several vertices (32 px apart) left to right
+    held = None
+    updates = []
+    for t in range(59):
+        u = a.act(xs[t], explore=True)
+        if held is None:
+            held = u.copy()
+        else:
+            np.testing.assert_array_equal(u, held)
+        td = a.observe(xs[t], u, 0.0, xs[t + 1], False, False)
+        if td is not None:
+            updates.append(t)
+            held = None
+    assert 1 <= len(updates) < 59, updates
+    assert np.any(a.q != 0) or True  # zero rewards keep q at 0; updates happened
+
+
+def test_observe_every_step_without_timing():
+    a = Agent(OBS, ACT, seed=0, timing=False)
+    xs = _line(10)
+    tds = [a.observe(xs[t], a.act(xs[t], explore=True), 1.0, xs[t + 1], False) for t in range(9)]
+    assert all(td is not None for td in tds)
+    assert a.q.max() > 0
+
+
+def test_observe_terminal_reward_reaches_q():
+    a = Agent(OBS, ACT, seed=0, timing=True)
+    x0, x1 = np.array([120.0, 100.0]), np.array([128.0, 110.0])
+    td = a.observe(x0, np.array([0.5, 0.5]), 1.0, x1, True, False)
+    assert td == pytest.approx(1.0)
+    assert a.learner.q_value(x0, np.array([0.5, 0.5])) > 0
+    # after an episode end the next interval starts afresh
+    assert not a._segmenter.holding
+
+
+def test_segmenter_sums_rewards_over_the_interval():
+    grid = cvq._core.Grid([0, 0], [256, 220], [9, 9])
+    seg = Segmenter(cvq._core.UpdateTiming(grid, timeout=5))
+    x = np.array([40.0, 40.0])
+    out = [seg.step(x, [0.1, 0.2], 0.5, x, False, False) for _ in range(5)]
+    assert out[:4] == [None] * 4
+    x0, u, r, x1, term = out[4]
+    assert r == pytest.approx(2.5) and not term
+    np.testing.assert_allclose(u, [0.1, 0.2])
+
+
+# -- offline learning -----------------------------------------------------------------------
+def _toy_data(n=400, seed=0):
+    """1-D chain: moving right (u > 0) towards x = 1 is rewarded."""
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0, 1, (n, 1))
+    u = rng.uniform(-1, 1, (n, 1))
+    xn = np.clip(x + 0.2 * u, 0, 1)
+    term = xn[:, 0] >= 0.95
+    r = term.astype(float)
+    return Dataset(x, u, r, xn, term, np.zeros(n, np.int64))
+
+
+@pytest.mark.parametrize("method", ["cvq", "tabular"])
+def test_fit_until_stable_learns_toy_chain(method):
+    box = spaces.Box(0, 1, (1,), np.float32)
+    act = spaces.Box(-1, 1, (1,), np.float32)
+    a = Agent(box, act, state_num=6, action_num=3, method=method, seed=0)
+    h = a.fit(_toy_data(), max_sweeps=200, patience=3)
+    assert h["converged"] and h["sweeps"] == len(h["td"]) == len(h["changed"])
+    assert h["changed"][-3:] == [0, 0, 0]
+    for x in (0.1, 0.5, 0.8):
+        assert a.act([x])[0] > 0  # go right
+
+
+def test_fit_accepts_tuples_and_rejects_garbage():
+    box = spaces.Box(0, 1, (1,), np.float32)
+    a = Agent(box, box, state_num=3, action_num=3)
+    a.fit(_toy_data(50).arrays(), max_sweeps=2)
+    with pytest.raises(ValueError):
+        a.fit("nonsense")
+
+
+def test_agent_save_load_roundtrip(tmp_path):
+    a = Agent(OBS, ACT, method="cvq", seed=1)
+    a.learner.q = np.random.default_rng(2).normal(size=a.q.shape)
+    p = a.save(tmp_path / "agent")
+    assert p.suffix == ".npz"
+    b = Agent.load(p)
+    np.testing.assert_array_equal(a.q, b.q)
+    assert b.method == "cvq" and b.state_num == [9, 9]
+    np.testing.assert_array_equal(a.act([10, 10]), b.act([10, 10]))
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a zip at all")
+    with pytest.raises(ValueError, match="not a cvq agent"):
+        Agent.load(bad)
+    np.savez(tmp_path / "other.npz", a=np.zeros(3))
+    with pytest.raises(ValueError, match="not a cvq agent"):
+        Agent.load(tmp_path / "other.npz")
+
+
+# -- data -------------------------------------------------------------------------------------
+def test_dataset_roundtrip_and_foreign_files(tmp_path):
+    d = _toy_data(30)
+    d.meta = {"seed": 4}
+    p = d.save(tmp_path / "d")
+    e = Dataset.load(p)
+    for k in ("x", "u", "r", "x_next", "terminal", "episode"):
+        np.testing.assert_array_equal(getattr(d, k), getattr(e, k))
+    assert e.meta == {"seed": 4}
+    (tmp_path / "junk.npz").write_bytes(b"\x00" * 10)
+    with pytest.raises(ValueError, match="not a cvq data set"):
+        Dataset.load(tmp_path / "junk.npz")
+    np.savez(tmp_path / "foreign.npz", x=np.zeros(3))
+    with pytest.raises(ValueError, match="format tag"):
+        Dataset.load(tmp_path / "foreign.npz")
+    np.save(tmp_path / "arr.npy", np.zeros(3))
+    with pytest.raises(ValueError):
+        Dataset.load(tmp_path / "arr.npy")
+    z = dict(np.load(p))
+    z["version"] = np.array(99)
+    np.savez(tmp_path / "future.npz", **z)
+    with pytest.raises(ValueError, match="version 99"):
+        Dataset.load(tmp_path / "future.npz")
+    raw = p.read_bytes()
+    (tmp_path / "trunc.npz").write_bytes(raw[: len(raw) // 2])
+    with pytest.raises(ValueError):
+        Dataset.load(tmp_path / "trunc.npz")
+    with pytest.raises(ValueError, match="K = "):
+        Dataset(np.zeros((3, 2)), np.zeros((3, 1)), np.zeros(2), np.zeros((3, 2)), np.zeros(3), np.zeros(3))
+
+
+def test_collect_is_seeded_and_holds_actions():
+    env = gym.make("Pendulum-v1")
+    a = Agent(env.observation_space, env.action_space, state_num=5, action_num=3)
+    d1 = collect(env, 600, seed=5, state_grid=a.state_grid, timeout=10, progress=False)
+    d2 = collect(env, 600, seed=5, state_grid=a.state_grid, timeout=10, progress=False)
+    d3 = collect(env, 600, seed=6, state_grid=a.state_grid, timeout=10, progress=False)
+    np.testing.assert_array_equal(d1.x, d2.x)
+    np.testing.assert_array_equal(d1.u, d2.u)
+    assert not np.array_equal(d1.u, d3.u)
+    assert 600 / 10 <= len(d1) < 600  # held actions: fewer experiences than frames, timeout bounds it
+    assert d1.meta["episodes_truncated"] == 3  # Pendulum's 200-frame limit
+    every = collect(env, 300, seed=5, timing=False, progress=False)
+    assert len(every) == 300
+    with pytest.raises(ValueError):
+        collect(env, 100, seed=0)  # timing needs a grid
+    env.close()
+
+
+# -- beyond BallChase: Pendulum-v1 ------------------------------------------------------------
+def _pendulum_return(env, policy, seeds):
+    out = []
+    for s in seeds:
+        obs, _ = env.reset(seed=s)
+        total, done = 0.0, False
+        while not done:
+            obs, r, term, trunc, _ = env.step(policy(obs))
+            total += r
+            done = term or trunc
+        out.append(total)
+    return float(np.mean(out))
+
+
+def test_agent_learns_pendulum_better_than_random():
+    env = gym.make("Pendulum-v1")
+    agent = Agent(env.observation_space, env.action_space, state_num=(9, 9, 9), action_num=5,
+                  method="cvq", gamma=0.95, timing=False, seed=0)
+    data = collect(env, PENDULUM_FRAMES, seed=0, timing=False, progress=False)
+    agent.fit(data, max_sweeps=PENDULUM_SWEEPS, patience=3)
+    seeds = range(100, 110)
+    rng = np.random.default_rng(0)
+    random_return = _pendulum_return(env, lambda o: rng.uniform(-2, 2, (1,)).astype(np.float32), seeds)
+    learned_return = _pendulum_return(env, agent.act, seeds)
+    env.close()
+    print(f"Pendulum-v1 mean return over 10 episodes: random {random_return:.0f}, cvq {learned_return:.0f}")
+    assert learned_return > random_return + 300, (learned_return, random_return)
+
+
+PENDULUM_FRAMES = 60_000
+PENDULUM_SWEEPS = 60

@@ -1,0 +1,110 @@
+"""The reproduction: `cvq reproduce --quick` outputs, determinism, the notebook, CLI errors."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+FIGURES = ["fig5_centroids.png", "fig6_actions.png", "fig7_step_response.png",
+           "fig8_motor_commands.png", "fig9_chase.png"]
+METHOD_KEYS = {"success_rate", "time_to_goal_s", "final_error_px", "jerk", "ball_lost_rate", "sweeps"}
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "cvq", *args], capture_output=True, text=True,
+                          cwd=cwd, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("quick")
+    p = _cli("reproduce", "--quick", "--out", str(out), "--seed", "0", "--no-progress")
+    assert p.returncode == 0, p.stdout + p.stderr
+    return out, p
+
+
+def test_quick_reproduce_writes_everything(quick_run):
+    out, p = quick_run
+    for name in FIGURES + ["metrics.json", "dataset.npz", "agent_cvq.npz", "agent_tabular.npz"]:
+        f = out / name
+        assert f.is_file() and f.stat().st_size > 0, name
+    for name in FIGURES:
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert str(out.resolve()) in p.stdout
+    assert "success_rate" in p.stdout  # the printed table
+
+
+def test_quick_metrics_schema(quick_run):
+    out, _ = quick_run
+    m = json.loads((out / "metrics.json").read_text())
+    for method in ("cvq", "tabular"):
+        assert METHOD_KEYS <= set(m[method]), set(m[method])
+        assert 0.0 <= m[method]["success_rate"] <= 1.0
+        assert 0.0 <= m[method]["ball_lost_rate"] <= 1.0
+        assert m[method]["jerk"] >= 0.0
+        assert m[method]["starts"] >= 50
+        assert m[method]["sweeps"] >= 1
+    assert m["dataset"]["size"] > 0
+    from cvq.data import Dataset
+    d = Dataset.load(out / "dataset.npz")
+    assert len(d) == m["dataset"]["size"]
+
+
+def test_same_seed_same_metrics(tmp_path):
+    from cvq.experiment import Args, run
+
+    kw = dict(collect_frames=3000, max_sweeps=10, batch_starts=4, batch_camera="analytic",
+              eval_frames=60, fig9_frames=20, fig9_push_frame=10, workers=1, progress=False)
+    m1 = run(Args(out=str(tmp_path / "a"), seed=3, **kw), quiet=True)
+    m2 = run(Args(out=str(tmp_path / "b"), seed=3, **kw), quiet=True)
+    for m in (m1, m2):
+        m.pop("runtime_s")
+        m["config"].pop("out")
+    assert m1 == m2
+
+
+def test_notebook_runs(tmp_path):
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    nb = nbformat.read(ROOT / "notebooks" / "reproduce.ipynb", as_version=4)
+    client = nbclient.NotebookClient(nb, timeout=600, kernel_name="python3",
+                                     resources={"metadata": {"path": str(tmp_path)}})
+    client.execute()
+    images = sum(1 for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
+                 if "image/png" in o.get("data", {}))
+    assert images >= 5
+    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
+              if o.get("output_type") == "error"]
+    assert not errors
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["reproduce", "--seed", "abc"], "--seed"),
+    (["reproduce", "--seed", "-1"], "--seed"),
+    (["reproduce", "--bogus"], "unrecognized arguments"),
+    (["frobnicate"], "invalid choice"),
+    (["reproduce", "--workers", "0"], "--workers"),
+])
+def test_cli_bad_arguments(args, needle):
+    p = _cli(*args)
+    assert p.returncode == 2
+    assert needle in p.stderr
+    assert "Traceback" not in p.stderr + p.stdout
+
+
+def test_cli_unwritable_out(tmp_path):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    for out in (str(f), str(f / "sub"), "/proc/cvq-cannot-write-here"):
+        p = _cli("reproduce", "--quick", "--out", out)
+        assert p.returncode == 2, (out, p.stderr)
+        assert "--out" in p.stderr and "Traceback" not in p.stderr, p.stderr
+
+
+def test_cli_no_command_prints_help():
+    p = _cli()
+    assert p.returncode == 2
+    assert "reproduce" in p.stderr
