@@ -54,9 +54,13 @@ fn floats(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<Floats> {
             PyTypeError::new_err(format!("{}: expected an array of numbers, got {}", arg, ty))
         })?;
     let view: ArrayViewD<'_, f64> = arr.as_array();
+    let data = match view.as_slice() {
+        Some(contiguous) => contiguous.to_vec(),
+        None => view.iter().copied().collect(),
+    };
     Ok(Floats {
         shape: view.shape().to_vec(),
-        data: view.iter().copied().collect(),
+        data,
     })
 }
 

@@ -60,11 +60,16 @@ impl Learner for ContinuousQ {
         let t = &self.table;
         t.state_grid().weights_into(x, &mut s.xi, &mut s.xw);
         t.action_grid().weights_into(u, &mut s.ui, &mut s.uw);
+        let width = t.width();
+        let q = t.q();
         let mut total = 0.0;
         for (&i, &wi) in s.xi.iter().zip(&s.xw) {
+            let row = &q[i * width..(i + 1) * width];
+            let mut sum = 0.0;
             for (&j, &wj) in s.ui.iter().zip(&s.uw) {
-                total += wi * wj * t.get(i, j); // eq. (5)
+                sum += wj * row[j];
             }
+            total += wi * sum; // eq. (5)
         }
         total
     }
@@ -116,18 +121,9 @@ impl Learner for ContinuousQ {
         };
         let td = target - self.q_value_with(s, x, u);
         let alpha = self.table.alpha();
-        for (&i, &wi) in s.xi.iter().zip(&s.xw) {
-            if wi == 0.0 {
-                continue;
-            }
-            for (&j, &wj) in s.ui.iter().zip(&s.uw) {
-                let rate = alpha * wi * wj;
-                if rate != 0.0 {
-                    // eq. (9): Q_ij <- (1 - a w_i w_j) Q_ij + a w_i w_j (r + gamma maxQ)
-                    self.table.relax(i, j, rate, target);
-                }
-            }
-        }
+        // eq. (9): Q_ij <- (1 - a w_i w_j) Q_ij + a w_i w_j (r + gamma maxQ), for all i, j.
+        self.table
+            .relax_block(&s.xi, &s.xw, &s.ui, &s.uw, alpha, target);
         td
     }
 }

@@ -13,7 +13,7 @@ pub const MAX_AXES: usize = 16;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Grid {
     axes: Vec<Vec<f64>>,
-    /// For an evenly spaced axis, (low, step) finds a cell in O(1) instead of by bisection.
+    /// For an evenly spaced axis, (low, 1/step) finds a cell in O(1) instead of by bisection.
     even: Vec<Option<(f64, f64)>>,
     strides: Vec<usize>,
     len: usize,
@@ -75,7 +75,7 @@ impl Grid {
         }
         let mut grid = Self::from_points(axes)?;
         for k in 0..low.len() {
-            grid.even[k] = Some((low[k], (high[k] - low[k]) / (num[k] - 1) as f64));
+            grid.even[k] = Some((low[k], (num[k] - 1) as f64 / (high[k] - low[k])));
         }
         Ok(grid)
     }
@@ -197,12 +197,13 @@ impl Grid {
         check_finite(arg, x)
     }
 
+    #[inline(always)]
     fn cell(&self, k: usize, x: f64) -> AxisCell {
         let pts = &self.axes[k];
         let last = pts.len() - 1;
         let x = x.clamp(pts[0], pts[last]);
         let lower = match self.even[k] {
-            Some((low, step)) => (((x - low) / step) as usize).min(last - 1),
+            Some((low, inv_step)) => (((x - low) * inv_step) as usize).min(last - 1),
             None => pts.partition_point(|&p| p <= x).clamp(1, last) - 1,
         };
         // Rounding in the O(1) guess can land one cell off; the points themselves decide.
@@ -221,27 +222,31 @@ impl Grid {
     /// and, for each, the volume of the hyper box diagonal to it. Corner `c` takes the upper
     /// vertex on axis k when bit (n-1-k) of c is set, so indices come out increasing.
     /// `x` must have been checked with `check_point`.
+    #[inline]
     pub fn weights_into(&self, x: &[f64], idx: &mut [usize], w: &mut [f64]) {
-        let n = self.ndim();
         let mut base = 0usize;
-        let mut cells = [AxisCell { lower: 0, t: 0.0 }; MAX_AXES];
-        for k in 0..n {
-            cells[k] = self.cell(k, x[k]);
-            base += cells[k].lower * self.strides[k];
-        }
-        idx[0] = base;
+        idx[0] = 0;
         w[0] = 1.0;
-        // Build the 2^n products axis by axis: doubling the filled prefix each time.
+        // Build the 2^n products axis by axis, doubling the filled prefix each time; offsets
+        // are relative to the lowest vertex until its index is known.
         let mut filled = 1usize;
-        for k in (0..n).rev() {
-            let AxisCell { t, .. } = cells[k];
+        for k in (0..self.ndim()).rev() {
+            let AxisCell { lower, t } = self.cell(k, x[k]);
             let stride = self.strides[k];
-            for c in 0..filled {
-                idx[filled + c] = idx[c] + stride;
-                w[filled + c] = w[c] * t; // eq. (3), the upper vertex: 1 - |x^i - x| = t
-                w[c] *= 1.0 - t; // eq. (3), the lower vertex
+            base += lower * stride;
+            let (lo, hi) = idx[..2 * filled].split_at_mut(filled);
+            for (l, h) in lo.iter().zip(hi.iter_mut()) {
+                *h = *l + stride;
+            }
+            let (lo, hi) = w[..2 * filled].split_at_mut(filled);
+            for (l, h) in lo.iter_mut().zip(hi.iter_mut()) {
+                *h = *l * t; // eq. (3), the upper vertex: 1 - |x^i - x| = t
+                *l *= 1.0 - t; // eq. (3), the lower vertex
             }
             filled *= 2;
+        }
+        for i in &mut idx[..filled] {
+            *i += base;
         }
     }
 

@@ -176,20 +176,46 @@ impl QTable {
     /// Moves Q_ij a fraction `rate` of the way toward `target`, keeping the row's argmax.
     #[inline]
     pub fn relax(&mut self, i: usize, j: usize, rate: f64, target: f64) {
+        self.relax_block(&[i], &[1.0], &[j], &[1.0], rate, target);
+    }
+
+    /// Moves every Q_ij of a block of rows and columns toward one `target`, each a fraction
+    /// `alpha * row_w[i] * col_w[j]` of the way, then repairs the argmax of each row once.
+    pub fn relax_block(
+        &mut self,
+        rows: &[usize],
+        row_w: &[f64],
+        cols: &[usize],
+        col_w: &[f64],
+        alpha: f64,
+        target: f64,
+    ) {
         let width = self.width();
-        let old = self.q[i * width + j];
-        let new = old + rate * (target - old);
-        self.q[i * width + j] = new;
-        let b = self.best[i];
-        if j == b {
-            // The best entry may have fallen below another: only a rescan can tell.
-            if new < old {
-                self.rescan(i);
+        for (&i, &wi) in rows.iter().zip(row_w) {
+            if wi == 0.0 {
+                continue;
             }
-        } else {
-            let vb = self.q[i * width + b];
-            if new > vb || (new == vb && j < b) {
-                self.best[i] = j;
+            let b = self.best[i];
+            let row = &mut self.q[i * width..(i + 1) * width];
+            let mut best_fell = false;
+            for (&j, &wj) in cols.iter().zip(col_w) {
+                let old = row[j];
+                let new = old + alpha * wi * wj * (target - old);
+                row[j] = new;
+                best_fell |= j == b && new < old;
+            }
+            if best_fell {
+                // The best entry may have fallen below another: only a rescan can tell.
+                self.rescan(i);
+            } else {
+                let mut b = b;
+                for &j in cols {
+                    let (v, vb) = (row[j], row[b]);
+                    if v > vb || (v == vb && j < b) {
+                        b = j;
+                    }
+                }
+                self.best[i] = b;
             }
         }
     }

@@ -59,8 +59,6 @@
 //! Calling [`UpdateTiming::step`] before any [`UpdateTiming::reset`] anchors at that state as
 //! [`UpdateTiming::reset`] would and fires only if `terminal` is set.
 
-use thiserror::Error;
-
 /// What [`UpdateTiming`] needs of a grid: for a state `x`, the dominant vertex (largest
 /// contribution value of eq. 2-3, ties to the lowest flat index) and its contribution value.
 pub trait Dominant {
@@ -102,20 +100,16 @@ impl std::fmt::Display for Reason {
     }
 }
 
-/// Invalid arguments to [`UpdateTiming`].
-#[derive(Clone, Debug, PartialEq, Error)]
+/// Invalid arguments to [`UpdateTiming`]. The message names the argument first.
+#[derive(Clone, Debug, PartialEq)]
 pub enum TimingError {
     /// `timeout` must be at least 1.
-    #[error("timeout must be >= 1 frame, got {0}")]
     Timeout(usize),
     /// `hysteresis` must be finite and non-negative.
-    #[error("hysteresis must be finite and >= 0, got {0}")]
     Hysteresis(f64),
     /// The state dimension `n` of a trajectory must be at least 1.
-    #[error("trajectory state dimension n must be >= 1, got 0")]
     Dimension,
     /// A row-major trajectory's length must be a multiple of `n`.
-    #[error("trajectory length {len} is not a multiple of the state dimension {n}")]
     TrajectoryLength {
         /// total number of values given
         len: usize,
@@ -123,6 +117,37 @@ pub enum TimingError {
         n: usize,
     },
 }
+
+impl TimingError {
+    /// The name of the offending argument (`"timeout"`, `"hysteresis"` or `"trajectory"`).
+    pub fn arg(&self) -> &'static str {
+        match self {
+            TimingError::Timeout(_) => "timeout",
+            TimingError::Hysteresis(_) => "hysteresis",
+            TimingError::Dimension | TimingError::TrajectoryLength { .. } => "trajectory",
+        }
+    }
+}
+
+impl std::fmt::Display for TimingError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TimingError::Timeout(t) => write!(f, "timeout: must be >= 1 frame, got {t}"),
+            TimingError::Hysteresis(h) => {
+                write!(f, "hysteresis: must be finite and >= 0, got {h}")
+            }
+            TimingError::Dimension => {
+                write!(f, "trajectory: the state dimension n must be >= 1, got 0")
+            }
+            TimingError::TrajectoryLength { len, n } => write!(
+                f,
+                "trajectory: length {len} is not a multiple of the state dimension {n}"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for TimingError {}
 
 /// Online "time to update" detector of the paper's section 3.3 (rule in the module docs).
 #[derive(Clone, Debug)]
@@ -423,7 +448,7 @@ mod tests {
         assert!(UpdateTiming::new(3, -1.0, false)
             .unwrap_err()
             .to_string()
-            .contains("hysteresis"));
+            .starts_with("hysteresis: "));
     }
 
     /// The frame at which an online detector with hysteresis `h` must fire after the closest

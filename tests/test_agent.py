@@ -242,8 +242,11 @@ def _pendulum_return(env, policy, seeds):
 
 def test_agent_learns_pendulum_better_than_random():
     env = gym.make("Pendulum-v1")
-    agent = Agent(env.observation_space, env.action_space, state_num=(9, 9, 9), action_num=5,
-                  method="cvq", gamma=0.95, timing=False, seed=0)
+    # 15 points on each of cos(theta), sin(theta), theta_dot; 3 torques (-2, 0, 2); the paper's
+    # alpha 0.2 and gamma 0.9; offline replay of uniformly random transitions, every step an
+    # experience (timing=False: Pendulum's state changes on every step).
+    agent = Agent(env.observation_space, env.action_space, state_num=15, action_num=3,
+                  method="cvq", gamma=0.9, timing=False, seed=0)
     data = collect(env, PENDULUM_FRAMES, seed=0, timing=False, progress=False)
     agent.fit(data, max_sweeps=PENDULUM_SWEEPS, patience=3)
     seeds = range(100, 110)
@@ -256,4 +259,4 @@ def test_agent_learns_pendulum_better_than_random():
 
 
 PENDULUM_FRAMES = 60_000
-PENDULUM_SWEEPS = 60
+PENDULUM_SWEEPS = 300

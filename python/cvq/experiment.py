@@ -70,6 +70,11 @@ class Args:
     """frames (1/30 s each) of random exploration to collect (paper: random action selection)"""
     collect_camera: str = "analytic"
     """camera of the collection env: "analytic" (projected centroid, fast) or "render" (segmented image)"""
+    collect_distance: Tuple[float, float] = (0.35, 3.0)
+    """collection episodes start with the ball at a distance uniform in this range (m; the env's
+    start_distance_range, bearing uniform over the env's default +-35 deg). The env's default lower
+    bound, 0.8 m, leaves the image below y ~ 80 px, including the goal (ball at 0.5 m), nearly
+    unexplored by random actions"""
     state_num: Tuple[int, int] = (9, 9)
     """representative states per image axis (paper: 9 x 9)"""
     action_num: Tuple[int, int] = (5, 5)
@@ -123,12 +128,14 @@ class Args:
 # ----------------------------------------------------------------------------------------
 # environment helpers
 # ----------------------------------------------------------------------------------------
-def make_env(camera: str = "analytic", goal_tolerance: Optional[float] = None, render_mode=None):
+def make_env(camera: str = "analytic", goal_tolerance: Optional[float] = None, render_mode=None, **kw):
     import gymnasium
 
-    import cvq  # noqa: F401  (registers cvq/BallChase-v0)
+    from cvq.envs import register_envs
 
-    kw: Dict[str, Any] = {"camera": camera}
+    register_envs()  # a no-op once registered (importing cvq also does it)
+
+    kw["camera"] = camera
     if goal_tolerance is not None:
         kw["goal_tolerance"] = goal_tolerance
     if render_mode is not None:
@@ -352,7 +359,8 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
 
     # 1. collect -----------------------------------------------------------------------
     t0 = time.perf_counter()
-    env = make_env(args.collect_camera, args.goal_tolerance)
+    env = make_env(args.collect_camera, args.goal_tolerance,
+                   start_distance_range=tuple(args.collect_distance))
     probe = make_agent(env, "cvq", args)
     _log(f"[1/5] collecting {args.collect_frames} frames of random exploration "
          f"({args.collect_camera} camera) ...", quiet)

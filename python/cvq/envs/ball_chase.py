@@ -1,6 +1,7 @@
 """cvq/BallChase-v0: the vision-guided ball-chasing robot of the paper's section 4.1."""
 from __future__ import annotations
 
+import functools
 import math
 import time
 from importlib import resources
@@ -16,6 +17,19 @@ from pybullet_utils.bullet_client import BulletClient
 from cvq.camera import BallImage, CameraModel, segment_ball
 
 __all__ = ["BallChaseEnv"]
+
+
+class _FastCalls:
+    """pybullet functions bound to one client, for the per-frame hot path."""
+
+    def __init__(self, client_id: int) -> None:
+        self.base_pose = functools.partial(pybullet.getBasePositionAndOrientation,
+                                           physicsClientId=client_id)
+        self.quat_matrix = pybullet.getMatrixFromQuaternion
+        self.joint_states = functools.partial(pybullet.getJointStates, physicsClientId=client_id)
+        self.motors = functools.partial(pybullet.setJointMotorControlArray,
+                                        physicsClientId=client_id)
+        self.step = functools.partial(pybullet.stepSimulation, physicsClientId=client_id)
 
 _ASSETS = resources.files("cvq.envs") / "assets"
 _CAMERA_MODES = ("render", "analytic")
@@ -42,13 +56,14 @@ class BallChaseEnv(gym.Env):
     is fully in view from 0.36 m (its image then touches the bottom edge) to beyond 10 m;
     at 3 m its centroid is at y = 42 px and it is about 14 px wide.
 
-    Dynamics: a camera frame every 1/30 s with 8 physics sub-steps of 1/240 s in between.
-    Each wheel is driven by a DC motor under torque control (pybullet's default velocity
-    motors are switched off): torque = stall_torque * (action - omega / omega_no_load) minus
-    a small Coulomb friction, so the speed saturates at about 0.6 m/s straight ahead (3 m in
-    about 5 s) with a time constant near 0.2 s, and the robot spins in place at about
-    4 rad/s. The ball (0.43 kg) rolls with a little rolling friction and is pushed by the
-    robot's body.
+    Dynamics: a camera frame every 1/30 s with 4 physics sub-steps of 1/120 s in between
+    (one render per frame). Each wheel (radius 0.05 m, track 0.30 m) is driven by a DC motor
+    under torque control (pybullet's default velocity motors are switched off):
+    torque = 0.25 N m * action - (0.25 / 14) N m s * omega (back-EMF, as joint damping) minus
+    0.01 N m of Coulomb friction, so the speed saturates at about 0.66 m/s straight ahead
+    (3 m in about 5 s) with a time constant near 0.2 s, and the robot spins in place at
+    about 4.4 rad/s. The ball (0.43 kg) rolls with a little rolling friction and is pushed
+    by the robot's body.
 
     ## Action Space
 
@@ -140,7 +155,8 @@ class BallChaseEnv(gym.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
 
     FRAME_DT = 1.0 / 30.0
-    SUBSTEPS = 8
+    SUBSTEPS = 4  # 1/120 s physics steps: 8 would halve the analytic step rate
+    SOLVER_ITERATIONS = 20  # the default 50 doubles the step cost for no visible change
     AXLE_HEIGHT = 0.05  # wheel radius: height of the base link origin above the floor
     WHEEL_RADIUS = 0.05
     STALL_TORQUE = 0.25  # N m at action 1, motor at rest
@@ -205,8 +221,10 @@ class BallChaseEnv(gym.Env):
         self._p = p
         if self.render_mode == "human":
             p.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
-        p.setPhysicsEngineParameter(fixedTimeStep=self.FRAME_DT / self.SUBSTEPS,
-                                    numSubSteps=0, deterministicOverlappingPairs=1)
+        # settle the robot with single sub-steps; frames use SUBSTEPS internal steps
+        p.setPhysicsEngineParameter(fixedTimeStep=self.FRAME_DT / self.SUBSTEPS, numSubSteps=0,
+                                    numSolverIterations=self.SOLVER_ITERATIONS,
+                                    deterministicOverlappingPairs=1)
         p.setGravity(0, 0, -9.81)
         with resources.as_file(_ASSETS) as assets:
             self._floor = p.loadURDF(str(assets / "floor.urdf"), useFixedBase=True)
@@ -224,8 +242,8 @@ class BallChaseEnv(gym.Env):
             p.changeDynamics(body, -1, activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING)
         p.changeDynamics(self._floor, -1, lateralFriction=1.0)
         for w in self._wheels:
-            p.changeDynamics(self._robot, w, lateralFriction=1.0, linearDamping=0.0,
-                             angularDamping=0.0)
+            p.changeDynamics(self._robot, w, lateralFriction=1.0,
+                             jointDamping=self.STALL_TORQUE / self.NO_LOAD_SPEED)
         for c in ("front_caster_joint", "rear_caster_joint"):
             p.changeDynamics(self._robot, names[c], lateralFriction=0.0, rollingFriction=0.0,
                              spinningFriction=0.0)
@@ -235,9 +253,13 @@ class BallChaseEnv(gym.Env):
                          linearDamping=0.05, angularDamping=0.05)
         for _ in range(120):
             p.stepSimulation()
+        p.setPhysicsEngineParameter(fixedTimeStep=self.FRAME_DT, numSubSteps=self.SUBSTEPS)
         # every reset restores this snapshot, so an episode never inherits contact caches or
         # solver warm starts from the previous one: same seed, same episode, bit for bit
         self._state_id = p.saveState()
+        # BulletClient resolves every attribute through __getattr__ and a new partial; bind
+        # the per-frame calls once, they are a good part of an analytic step's cost
+        self._fast = _FastCalls(p._client)
         self._rest_pos, self._rest_orn = p.getBasePositionAndOrientation(self._robot)
         # the robot frame's origin is the floor under the base at rest: the contact margin
         # leaves the base ~1 mm above AXLE_HEIGHT, which would move the goal by 0.3 px
@@ -270,22 +292,20 @@ class BallChaseEnv(gym.Env):
                 raise ValueError(f"action must have 2 elements, got shape {np.shape(action)}")
         if np.isnan(a).any():
             raise ValueError(f"action contains NaN: {action!r}")
-        p = self._require_client()
+        if self._p is None:
+            raise RuntimeError("the environment is closed")
         al = min(max(float(a[0]), -1.0), 1.0)
         ar = min(max(float(a[1]), -1.0), 1.0)
-        k_emf = self.STALL_TORQUE / self.NO_LOAD_SPEED
-        tau0 = self.STALL_TORQUE
-        fc = self.COULOMB_TORQUE
-        robot, wheels = self._robot, self._wheels
-        torque_mode = pybullet.TORQUE_CONTROL
-        for _ in range(self.SUBSTEPS):
-            # TORQUE_CONTROL lasts one stepSimulation, so the motor law is re-evaluated
-            # every sub-step from the current wheel speeds (back-EMF)
-            (_, wl, _, _), (_, wr, _, _) = p.getJointStates(robot, wheels)
-            tl = tau0 * al - k_emf * wl - fc * math.tanh(wl * 4.0)
-            tr = tau0 * ar - k_emf * wr - fc * math.tanh(wr * 4.0)
-            p.setJointMotorControlArray(robot, wheels, torque_mode, forces=[tl, tr])
-            p.stepSimulation()
+        f = self._fast
+        (_, wl, _, _), (_, wr, _, _) = f.joint_states(self._robot, self._wheels)
+        # The back-EMF term -k*omega is the wheel joints' damping, which bullet applies at
+        # every internal sub-step; the commanded torque and the gearbox friction (from the
+        # speed at the start of the frame) are held for the frame, as a motor driver
+        # latches a command for one 33 ms video frame.
+        tau0, fc = self.STALL_TORQUE, self.COULOMB_TORQUE
+        f.motors(self._robot, self._wheels, pybullet.TORQUE_CONTROL,
+                 forces=[tau0 * al - fc * math.tanh(4.0 * wl), tau0 * ar - fc * math.tanh(4.0 * wr)])
+        f.step()  # SUBSTEPS internal steps of FRAME_DT / SUBSTEPS
         obs, info = self._observe()
         terminated = info["goal_reached"] or info["ball_lost"]
         reward = 1.0 if info["goal_reached"] else (-self.lost_penalty if info["ball_lost"] else 0.0)
@@ -380,14 +400,8 @@ class BallChaseEnv(gym.Env):
 
     def ball_in_robot_frame(self) -> tuple[float, float, float]:
         """The ball centre in the robot frame (x forward, y left, z up from the floor), m."""
-        p = self._require_client()
-        pos, orn = p.getBasePositionAndOrientation(self._robot)
-        bpos, _ = p.getBasePositionAndOrientation(self._ball)
-        m = p.getMatrixFromQuaternion(orn)  # row-major world-from-base rotation
-        d0, d1, d2 = bpos[0] - pos[0], bpos[1] - pos[1], bpos[2] - pos[2]
-        return (m[0] * d0 + m[3] * d1 + m[6] * d2,
-                m[1] * d0 + m[4] * d1 + m[7] * d2,
-                m[2] * d0 + m[5] * d1 + m[8] * d2 + self._base_height)
+        self._require_client()
+        return self._poses()[0]
 
     # ------------------------------------------------------------------ internals
     def _require_client(self) -> BulletClient:
@@ -424,8 +438,20 @@ class BallChaseEnv(gym.Env):
         # a fixed option that keeps the ball out of view: honour it anyway
         return d, b
 
+    def _poses(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """(ball centre in the robot frame, robot (x, y, yaw) in the world)."""
+        f = self._fast
+        pos, orn = f.base_pose(self._robot)
+        bpos = f.base_pose(self._ball)[0]
+        m = f.quat_matrix(orn)  # row-major world-from-base rotation
+        d0, d1, d2 = bpos[0] - pos[0], bpos[1] - pos[1], bpos[2] - pos[2]
+        ball = (m[0] * d0 + m[3] * d1 + m[6] * d2,
+                m[1] * d0 + m[4] * d1 + m[7] * d2,
+                m[2] * d0 + m[5] * d1 + m[8] * d2 + self._base_height)
+        return ball, (pos[0], pos[1], math.atan2(m[3], m[0]))
+
     def _observe(self) -> tuple[Any, dict[str, Any]]:
-        bx, by, bz = self.ball_in_robot_frame()
+        (bx, by, bz), robot_pose = self._poses()
         need_image = self.camera_mode == "render" or self.observation_mode != "centroid"
         if need_image:
             self._image = self._render_camera()
@@ -442,8 +468,6 @@ class BallChaseEnv(gym.Env):
         goal = ball.visible and math.hypot(cx - self.GOAL[0], cy - self.GOAL[1]) <= self.goal_tolerance
         centroid = np.array([min(max(cx, 0.0), self.camera.width),
                              min(max(cy, 0.0), self.camera.height)], dtype=np.float32)
-        p = self._require_client()
-        pos, orn = p.getBasePositionAndOrientation(self._robot)
         info = {
             "centroid": centroid.astype(np.float64),
             "ball_area": ball.area,
@@ -451,7 +475,7 @@ class BallChaseEnv(gym.Env):
             "ball_lost": not ball.visible,
             "goal_reached": goal,
             "ball_position": np.array([bx, by]),
-            "robot_pose": np.array([pos[0], pos[1], p.getEulerFromQuaternion(orn)[2]]),
+            "robot_pose": np.array(robot_pose),
         }
         if self.observation_mode == "centroid":
             return centroid, info

@@ -10,8 +10,8 @@
       <material name="floor"><color rgba="0.55 0.57 0.55 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0 0 -0.05"/>
-      <geometry><box size="60 60 0.1"/></geometry>
+      <!-- an implicit plane: contacts with it cost a fraction of box contacts -->
+      <geometry><plane normal="0 0 1"/></geometry>
     </collision>
   </link>
 </robot>

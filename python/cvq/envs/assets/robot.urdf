@@ -49,8 +49,8 @@
       <material name="tyre"/>
     </visual>
     <collision>
-      <origin rpy="1.5707963 0 0"/>
-      <geometry><cylinder radius="0.05" length="0.03"/></geometry>
+      <!-- a sphere: one clean point contact with the floor, far cheaper than a cylinder -->
+      <geometry><sphere radius="0.05"/></geometry>
     </collision>
   </link>
   <joint name="left_wheel_joint" type="continuous">
@@ -71,8 +71,8 @@
       <material name="tyre"/>
     </visual>
     <collision>
-      <origin rpy="1.5707963 0 0"/>
-      <geometry><cylinder radius="0.05" length="0.03"/></geometry>
+      <!-- a sphere: one clean point contact with the floor, far cheaper than a cylinder -->
+      <geometry><sphere radius="0.05"/></geometry>
     </collision>
   </link>
   <joint name="right_wheel_joint" type="continuous">

@@ -1,0 +1,106 @@
+"""Speed of the Rust core against a straightforward numpy implementation, in one run.
+
+Prints updates per second for ``update_batch`` (offline replay), for a Python loop of
+``update``, and for a per-transition numpy implementation of eq. (9), on the paper's
+configuration (2-D state 9x9, 2-D action 5x5) and on a 4-D state (10^4 vertices) with a 2-D
+action; the cost of one ``update`` call from Python; and batch greedy actions per second.
+Ratios are against the numpy implementation measured in the same run.
+
+    python bench/core.py [--quick]
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import time
+
+import numpy as np
+
+import cvq
+
+
+class NumpyContinuousQ:
+    """Eq. (2)-(9) with numpy, one transition at a time: the baseline to beat."""
+
+    def __init__(self, state: cvq.Grid, action: cvq.Grid, alpha: float = 0.2, gamma: float = 0.9):
+        self.s_pts = [np.asarray(p) for p in state.points]
+        self.a_pts = [np.asarray(p) for p in action.points]
+        self.s_shape = tuple(len(p) for p in self.s_pts)
+        self.a_shape = tuple(len(p) for p in self.a_pts)
+        self.q = np.zeros((len(state), len(action)))
+        self.alpha, self.gamma = alpha, gamma
+        self.s_corners = np.array(list(itertools.product((0, 1), repeat=len(self.s_pts))))
+        self.a_corners = np.array(list(itertools.product((0, 1), repeat=len(self.a_pts))))
+
+    @staticmethod
+    def _weights(pts, shape, corners, x):
+        lower = np.array([np.clip(np.searchsorted(p, v, side="right") - 1, 0, len(p) - 2) for p, v in zip(pts, x)])
+        lo = np.array([p[i] for p, i in zip(pts, lower)])
+        hi = np.array([p[i + 1] for p, i in zip(pts, lower)])
+        t = (np.clip(x, lo, hi) - lo) / (hi - lo)
+        w = np.prod(np.where(corners == 1, t, 1 - t), axis=1)
+        idx = np.ravel_multi_index((lower + corners).T, shape)
+        return idx, w
+
+    def max_q(self, x):
+        i, w = self._weights(self.s_pts, self.s_shape, self.s_corners, x)
+        best = np.argmax(self.q[i], axis=1)  # eq. (6)
+        return w @ self.q[np.ix_(i, best)] @ w  # eq. (8)
+
+    def update(self, x, u, r, x_next):
+        i, wx = self._weights(self.s_pts, self.s_shape, self.s_corners, x)
+        j, wu = self._weights(self.a_pts, self.a_shape, self.a_corners, u)
+        target = r + self.gamma * self.max_q(x_next)
+        rate = self.alpha * np.outer(wx, wu)
+        block = self.q[np.ix_(i, j)]
+        self.q[np.ix_(i, j)] = block + rate * (target - block)  # eq. (9)
+
+
+def rate(fn, count: int, repeat: int = 3) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return count / best
+
+
+def data(state: cvq.Grid, action: cvq.Grid, b: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(state.low, state.high, (b, state.ndim))
+    xn = rng.uniform(state.low, state.high, (b, state.ndim))
+    u = rng.uniform(action.low, action.high, (b, action.ndim))
+    r = rng.uniform(0, 1, b)
+    return x, u, r, xn
+
+
+def bench(name: str, state: cvq.Grid, action: cvq.Grid, quick: bool) -> None:
+    b = 20_000 if quick else 200_000
+    x, u, r, xn = data(state, action, b)
+    learner = cvq.ContinuousQ(state, action, seed=0)
+    batch = rate(lambda: learner.update_batch(x, u, r, xn), b)
+    k = min(b, 20_000)
+    loop = rate(lambda: [learner.update(x[i], u[i], r[i], xn[i]) for i in range(k)], k)
+    ref = NumpyContinuousQ(state, action)
+    kn = 500 if quick else 3000
+    numpy_rate = rate(lambda: [ref.update(x[i], u[i], r[i], xn[i]) for i in range(kn)], kn, repeat=1)
+    greedy = rate(lambda: learner.greedy_action(x), b)
+    print(f"\n{name}: state {state.shape} ({len(state)} vertices), action {action.shape}")
+    print(f"  update_batch       {batch:14,.0f} updates/s   {batch / numpy_rate:8.0f}x numpy")
+    print(f"  loop of update()   {loop:14,.0f} updates/s   {loop / numpy_rate:8.0f}x numpy   ({1e6 / loop:.2f} us per call)")
+    print(f"  numpy per step     {numpy_rate:14,.0f} updates/s   {1:8.0f}x")
+    print(f"  greedy_action(B)   {greedy:14,.0f} states/s")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="smaller batches, for a smoke run")
+    args = p.parse_args()
+    action = cvq.Grid([-1, -1], [1, 1], [5, 5])
+    bench("paper", cvq.Grid([0, 0], [256, 220], [9, 9]), action, args.quick)
+    bench("4-D state", cvq.Grid([0] * 4, [1] * 4, [10] * 4), action, args.quick)
+    print("\ntargets: paper update_batch >= 5,000,000/s and >= 500x numpy; update() < 2 us; greedy >= 5,000,000/s")
+
+
+if __name__ == "__main__":
+    main()

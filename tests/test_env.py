@@ -1,0 +1,434 @@
+"""Tests of the camera model and cvq/BallChase-v0 (paper section 4.1)."""
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pybullet
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import cvq
+import cvq.envs
+from cvq.camera import CameraModel, segment_ball
+from cvq.envs.ball_chase import BallChaseEnv
+
+cvq.envs.register_envs()
+
+ENV_ID = "cvq/BallChase-v0"
+GOAL = np.array([128.0, 110.0])
+CAM = CameraModel()
+FINE = CameraModel(width=256 * 8, height=220 * 8)  # same angles, 8x the pixels
+
+
+def make(**kwargs) -> BallChaseEnv:
+    return BallChaseEnv(**kwargs)
+
+
+def run(env: gym.Env, seed: int, n: int) -> list[np.ndarray]:
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    out = [np.copy(obs)]
+    for _ in range(n):
+        obs, _, term, _, _ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        out.append(np.copy(obs))
+        if term:
+            break
+    return out
+
+
+# ----------------------------------------------------------------------------- camera
+
+
+class TestCameraGeometry:
+    """The three facts of the paper that the half-angle reading makes consistent."""
+
+    def test_visual_angles_are_35_and_30_degree_half_angles(self) -> None:
+        # the ray through the middle of the right edge is 35 deg off axis, top edge 30 deg
+        assert math.degrees(math.atan(CAM.cx / CAM.fx)) == pytest.approx(35.0)
+        assert math.degrees(math.atan(CAM.cy / CAM.fy)) == pytest.approx(30.0)
+        assert (CAM.width, CAM.height, CAM.tilt_deg) == (256, 220, 23.5)
+        # the optical axis points 23.5 deg below the horizon
+        axis = CAM.rotation[2]
+        assert math.degrees(math.atan2(-axis[2], axis[0])) == pytest.approx(23.5)
+
+    def test_goal_is_the_ball_50cm_ahead(self) -> None:
+        img = CAM.project_ball((0.5, 0.0, CAM.ball_radius))
+        assert img.fully_in_view
+        assert img.centroid == pytest.approx((128.0, 110.0), abs=1e-9)
+        assert CAM.camera_height == pytest.approx(0.11 + 0.5 * math.tan(math.radians(23.5)))
+        # and nowhere else on the floor: 5 cm nearer or farther moves it off the centre
+        for d in (0.45, 0.55):
+            c = CAM.project_ball((d, 0.0, CAM.ball_radius)).centroid
+            assert abs(c[1] - 110.0) > 5.0
+
+    @pytest.mark.parametrize("bearing", [-10.0, 0.0, 10.0])
+    def test_ball_3m_away_is_in_view(self, bearing: float) -> None:
+        t = math.radians(bearing)
+        img = CAM.project_ball((3 * math.cos(t), 3 * math.sin(t), CAM.ball_radius))
+        assert img.visible and img.fully_in_view
+        assert 20 < img.centroid[1] < 60  # well above the centre, well below the top
+
+    def test_full_angle_reading_would_lose_the_3m_ball(self) -> None:
+        # the contradiction the half-angle reading resolves
+        full = CameraModel(half_angle_x_deg=17.5, half_angle_y_deg=15.0)
+        assert full.project_ball((0.5, 0.0, 0.11)).centroid == pytest.approx((128, 110))
+        assert not full.project_ball((3.0, 0.0, 0.11)).visible
+
+    def test_projection_matrix_matches_pybullet(self) -> None:
+        ours = np.array(CAM.projection_matrix(pixel_centres=False))
+        aspect = math.tan(math.radians(35)) / math.tan(math.radians(30))
+        ref = np.array(pybullet.computeProjectionMatrixFOV(60.0, aspect, CAM.near, CAM.far))
+        np.testing.assert_allclose(ours, ref, atol=1e-6)
+
+    def test_view_matrix_matches_pybullet(self) -> None:
+        t = math.radians(23.5)
+        yaw = 0.7
+        q = pybullet.getQuaternionFromEuler([0, 0, yaw])
+        base = [1.0, -2.0, 0.05]
+        ours = np.array(CAM.view_matrix(base, q, base_height=0.05))
+        eye = [1.0, -2.0, CAM.camera_height]
+        fwd = [math.cos(t) * math.cos(yaw), math.cos(t) * math.sin(yaw), -math.sin(t)]
+        up = [math.sin(t) * math.cos(yaw), math.sin(t) * math.sin(yaw), math.cos(t)]
+        ref = np.array(pybullet.computeViewMatrix(eye, np.add(eye, fwd).tolist(), up))
+        np.testing.assert_allclose(ours, ref, atol=1e-6)
+
+    def test_closed_form_ellipse_matches_pixel_sampling(self) -> None:
+        rng = np.random.default_rng(0)
+        n = 0
+        while n < 200:
+            d, b = rng.uniform(0.4, 6.0), rng.uniform(-40, 40)
+            t = math.radians(b)
+            img = CAM.project_ball((d * math.cos(t), d * math.sin(t), 0.11))
+            if not img.fully_in_view:
+                continue
+            n += 1
+            c = CAM.robot_to_camera([d * math.cos(t), d * math.sin(t), 0.11])
+            ras = CAM._rasterise(tuple(c), full=True)
+            # pixel sampling of a small ellipse is coarse; of a large one, finer
+            tol = 0.15 if img.area > 1000 else 0.3
+            assert np.hypot(*np.subtract(img.centroid, ras.centroid)) < tol
+            assert abs(ras.area - img.area) < 1.0 * math.sqrt(img.area)
+            if n % 5 == 0:
+                # sampled 8x finer the two agree to a hundredth of a pixel
+                ras8 = FINE._rasterise(tuple(c), full=True)
+                assert np.hypot(*np.subtract(img.centroid, np.divide(ras8.centroid, 8))) < 0.01
+                assert ras8.area / 64 == pytest.approx(img.area, rel=0.002)
+
+    def test_partial_and_invisible_balls(self) -> None:
+        # part out of the left edge: visible, smaller, centroid inside the image. A camera
+        # twice as wide with the same focal length sees the whole ellipse.
+        wide = CameraModel(width=512, half_angle_x_deg=math.degrees(math.atan(2 * math.tan(math.radians(35)))))
+        edge_bearing = math.degrees(math.atan(math.tan(math.radians(35))))
+        t = math.radians(edge_bearing * 0.97)
+        p = (math.cos(t), math.sin(t), 0.11)
+        part, whole = CAM.project_ball(p), wide.project_ball(p)
+        assert part.visible and not part.fully_in_view and whole.fully_in_view
+        assert 0.2 * whole.area < part.area < 0.8 * whole.area
+        assert 0 <= part.centroid[0] < 20 and whole.centroid[0] - 128 < part.centroid[0]
+        # behind the robot, far outside the field, beside the camera: not visible
+        for p in [(-1.0, 0.0, 0.11), (1.0, 3.0, 0.11), (0.0, 0.4, 0.11)]:
+            assert not CAM.project_ball(p).visible
+
+    def test_segmentation(self) -> None:
+        img = np.full((220, 256, 3), 140, np.uint8)
+        assert not segment_ball(img).visible
+        yy, xx = np.mgrid[0:220, 0:256] + 0.5
+        disk = (xx - 100.0) ** 2 + (yy - 60.0) ** 2 <= 20.0 ** 2
+        # orange under two shades, as the renderer's diffuse light produces
+        img[disk] = (200, 90, 0)
+        img[disk & (xx > 100)] = (100, 45, 0)
+        seg = segment_ball(img)
+        assert seg.visible and seg.fully_in_view
+        assert seg.centroid == pytest.approx((100.0, 60.0), abs=0.05)
+        assert seg.area == disk.sum()
+        # the robot's blue, black tyres, grey floor and white sky are not ball
+        img[:10] = (38, 64, 166)
+        img[10:20] = (20, 20, 20)
+        img[20:30] = (255, 255, 255)
+        assert segment_ball(img).area == disk.sum()
+
+
+# ----------------------------------------------------------------------------- env
+
+
+@pytest.fixture(scope="module")
+def render_env() -> BallChaseEnv:
+    env = make(camera="render")
+    yield env
+    env.close()
+
+
+@pytest.fixture(scope="module")
+def analytic_env() -> BallChaseEnv:
+    env = make(camera="analytic")
+    yield env
+    env.close()
+
+
+def test_registered_and_made_through_gymnasium() -> None:
+    assert ENV_ID in gym.registry
+    assert gym.registry[ENV_ID].max_episode_steps == cvq.envs.MAX_EPISODE_STEPS
+    cvq.envs.register_envs()  # idempotent
+    env = gym.make(ENV_ID, camera="analytic")
+    assert env.observation_space == gym.spaces.Box(
+        np.array([0, 0], np.float32), np.array([256, 220], np.float32), dtype=np.float32)
+    assert env.action_space == gym.spaces.Box(-1, 1, (2,), np.float32)
+    env.close()
+
+
+@pytest.mark.parametrize("observation", ["centroid", "image", "both"])
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+def test_check_env(observation: str, render_mode: str | None) -> None:
+    # built directly (no spec) so check_env does not try "human", which needs a display
+    env = make(observation=observation, render_mode=render_mode)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env)
+    messages = [str(w.message) for w in caught if "alternative render modes" not in str(w.message)]
+    assert not messages, messages
+    env.close()
+
+
+def test_check_env_analytic() -> None:
+    env = make(camera="analytic")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env)
+    assert not [w for w in caught if "alternative render modes" not in str(w.message)]
+    env.close()
+
+
+def test_goal_at_50cm_in_both_camera_modes(render_env: BallChaseEnv,
+                                           analytic_env: BallChaseEnv) -> None:
+    for env in (render_env, analytic_env):
+        obs, info = env.reset(options={"ball_distance": 0.5, "ball_bearing": 0.0})
+        assert np.hypot(*(obs - GOAL)) < 1.0, obs
+        assert info["goal_reached"] and info["ball_visible"]
+        obs, reward, term, trunc, info = env.step(np.zeros(2, np.float32))
+        assert reward == 1.0 and term and not trunc and info["goal_reached"]
+
+
+def test_step_response_start_3m_in_view(render_env: BallChaseEnv) -> None:
+    obs, info = render_env.reset(options={"ball_distance": 3.0, "ball_bearing": 10.0})
+    assert info["ball_visible"] and not info["goal_reached"]
+    assert obs[0] < 128 and obs[1] < 60  # to the left and far up
+    t = math.radians(10.0)
+    np.testing.assert_allclose(info["ball_position"], [3 * math.cos(t), 3 * math.sin(t)], atol=1e-3)
+    assert 100 < info["ball_area"] < 300
+
+
+def test_rendered_and_analytic_centroids_agree(analytic_env: BallChaseEnv) -> None:
+    """Random robot and ball poses (with the body pitching as it drives), fully in view."""
+    rng = np.random.default_rng(1)
+    env = analytic_env  # drive without rendering; camera_image() renders the pose once
+    worst, n = 0.0, 0
+    while n < 150:
+        env.reset(seed=int(rng.integers(1 << 30)))
+        for _ in range(int(rng.integers(0, 12))):
+            env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        env.place_ball(rng.uniform(0.4, 4.0), rng.uniform(-40, 40))
+        ana = env.camera.project_ball(env.ball_in_robot_frame())
+        if not ana.fully_in_view:
+            continue
+        seg = segment_ball(env.camera_image())
+        assert seg.visible
+        err = math.dist(ana.centroid, seg.centroid)
+        worst = max(worst, err)
+        n += 1
+        # the renderer draws the sphere as an inscribed polygon: a little smaller
+        assert 0.8 * ana.area - 5 < seg.area <= 1.02 * ana.area + 5
+    assert worst <= 1.0, worst
+
+
+def test_rendered_centroid_is_the_observation(render_env: BallChaseEnv) -> None:
+    obs, info = render_env.reset(seed=11)
+    ana = render_env.camera.project_ball(render_env.ball_in_robot_frame())
+    assert math.dist(obs, ana.centroid) < 1.0
+    np.testing.assert_array_equal(np.float32(segment_ball(render_env.camera_image()).centroid), obs)
+
+
+def test_determinism_and_independent_instances() -> None:
+    for camera in ("analytic", "render"):
+        a, b = make(camera=camera), make(camera=camera)
+        first = run(a, 7, 40)
+        run(b, 8, 15)  # interleave: b's episode must not disturb a's
+        run(a, 9, 15)
+        again = run(a, 7, 40)
+        other = run(b, 7, 40)
+        assert len(first) == len(again) == len(other) > 1
+        for x, y, z in zip(first, again, other):
+            assert x.tobytes() == y.tobytes() == z.tobytes()
+        a.close()
+        b.close()
+
+
+def test_random_start_has_ball_in_view(analytic_env: BallChaseEnv) -> None:
+    distances = []
+    for seed in range(60):
+        obs, info = analytic_env.reset(seed=seed)
+        assert info["ball_visible"] and not info["goal_reached"]
+        assert analytic_env.observation_space.contains(obs)
+        img = analytic_env.camera.project_ball(analytic_env.ball_in_robot_frame())
+        assert img.fully_in_view
+        distances.append(np.hypot(*info["ball_position"]))
+    assert 0.8 <= min(distances) and max(distances) <= 3.0 and max(distances) > 2.5
+
+
+def test_reset_options_validation(analytic_env: BallChaseEnv) -> None:
+    with pytest.raises(ValueError):
+        analytic_env.reset(options={"ball_distance": 0.1, "ball_bearing": 0.0})
+    with pytest.raises(ValueError):
+        analytic_env.reset(options={"ball_dist": 1.0})
+    obs, info = analytic_env.reset(seed=3, options={"ball_bearing": -20.0})
+    assert info["ball_visible"] and obs[0] > 128  # to the right
+    assert math.degrees(math.atan2(*info["ball_position"][::-1])) == pytest.approx(-20.0, abs=0.01)
+
+
+def test_ball_lost_and_invisible_observation(analytic_env: BallChaseEnv) -> None:
+    env = analytic_env
+    # placed out of view from the start: the held observation is (0, 0)
+    obs, info = env.reset(options={"ball_distance": 2.0, "ball_bearing": 120.0})
+    assert not info["ball_visible"] and env.observation_space.contains(obs)
+    np.testing.assert_array_equal(obs, [0.0, 0.0])
+    obs, reward, term, _, info = env.step(np.zeros(2, np.float32))
+    assert term and info["ball_lost"] and reward == 0.0
+    # seen, then spun away from: the last centroid is held and it is in the space
+    env.reset(options={"ball_distance": 1.5, "ball_bearing": -25.0})
+    last = None
+    for _ in range(60):
+        obs, reward, term, _, info = env.step(np.array([-1.0, 1.0], np.float32))
+        assert env.observation_space.contains(obs)
+        if term:
+            break
+        last = obs
+    assert term and info["ball_lost"] and not info["ball_visible"]
+    np.testing.assert_array_equal(obs, last)
+    penal = make(camera="analytic", lost_penalty=1.0)
+    penal.reset(options={"ball_distance": 2.0, "ball_bearing": 120.0})
+    assert penal.step(np.zeros(2, np.float32))[1] == -1.0
+    penal.close()
+
+
+def test_actions_clipped_and_nan_rejected(analytic_env: BallChaseEnv) -> None:
+    env = analytic_env
+    env.reset(seed=0, options={"ball_distance": 2.0, "ball_bearing": 0.0})
+    big = [env.step(np.array([5.0, 5.0]))[0] for _ in range(5)]
+    env.reset(seed=0, options={"ball_distance": 2.0, "ball_bearing": 0.0})
+    one = [env.step(np.array([1.0, 1.0], np.float32))[0] for _ in range(5)]
+    for x, y in zip(big, one):
+        assert x.tobytes() == y.tobytes()
+    with pytest.raises(ValueError):
+        env.step(np.array([np.nan, 0.0]))
+    with pytest.raises(ValueError):
+        env.step(np.zeros(3))
+
+
+def test_dynamics_saturate_and_turn(analytic_env: BallChaseEnv) -> None:
+    env = analytic_env
+    env.reset(options={"ball_distance": 20.0, "ball_bearing": 0.0})
+    xs = [env.step(np.array([1.0, 1.0], np.float32))[4]["robot_pose"][0] for _ in range(120)]
+    v = np.diff(xs) * 30.0
+    assert 0.5 <= v[-1] <= 0.8  # top speed
+    assert abs(v[-1] - v[-30]) < 0.01  # saturated
+    assert v[5] < 0.8 * v[-1]  # but not instantly
+    # a spin moves a centred ball by many pixels within three frames
+    obs0, _ = env.reset(options={"ball_distance": 1.5, "ball_bearing": 0.0})
+    for _ in range(3):
+        obs = env.step(np.array([0.6, -0.6], np.float32))[0]
+    assert obs[0] - obs0[0] < -5.0  # robot turns right, ball moves left in the image
+
+
+def test_place_and_push_ball(analytic_env: BallChaseEnv) -> None:
+    env = analytic_env
+    env.reset(options={"ball_distance": 2.0, "ball_bearing": 15.0})
+    obs0 = env.step(np.zeros(2, np.float32))[0]
+    env.push_ball((0.0, -1.0))  # to the robot's right
+    for _ in range(15):
+        obs, _, _, _, info = env.step(np.zeros(2, np.float32))
+    assert obs[0] > obs0[0] + 20
+    assert info["ball_position"][1] < math.sin(math.radians(15)) * 2.0 - 0.3
+    env.place_ball(0.8, -5.0)
+    info = env.step(np.zeros(2, np.float32))[4]
+    np.testing.assert_allclose(np.hypot(*info["ball_position"]), 0.8, atol=0.01)
+    with pytest.raises(ValueError):
+        env.push_ball((np.nan, 0.0))
+
+
+def test_observation_modes_and_images() -> None:
+    env = make(camera="analytic", observation="both", render_mode="rgb_array")
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    assert obs["image"].shape == (220, 256, 3) and obs["image"].dtype == np.uint8
+    seg = segment_ball(obs["image"])
+    assert math.dist(seg.centroid, obs["centroid"]) < 1.0
+    np.testing.assert_array_equal(env.camera_image(), obs["image"])
+    frame = env.render()
+    assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8
+    env.close()
+
+
+def test_time_limit_truncates() -> None:
+    env = gym.make(ENV_ID, camera="analytic")
+    env.reset(seed=0, options={"ball_distance": 3.0, "ball_bearing": 0.0})
+    for t in range(cvq.envs.MAX_EPISODE_STEPS):
+        _, _, term, trunc, _ = env.step(np.zeros(2, np.float32))
+        assert not term
+    assert trunc
+    env.close()
+
+
+def test_close_twice_and_use_after_close() -> None:
+    env = gym.make(ENV_ID, camera="analytic")
+    env.reset(seed=0)
+    env.close()
+    env.close()
+    with pytest.raises(RuntimeError):
+        env.unwrapped.step(np.zeros(2, np.float32))
+
+
+def test_async_vector_env() -> None:
+    envs = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="async",
+                        vector_kwargs={"context": "fork"}, camera="analytic")
+    obs, info = envs.reset(seed=[1, 2])
+    assert obs.shape == (2, 2) and obs.dtype == np.float32
+    for _ in range(20):
+        obs, rew, term, trunc, info = envs.step(np.tile(np.array([0.3, 0.4], np.float32), (2, 1)))
+    assert obs.shape == (2, 2) and not np.array_equal(obs[0], obs[1])
+    envs.close()
+    rendered = gym.vector.AsyncVectorEnv([lambda: gym.make(ENV_ID) for _ in range(2)])
+    obs, _ = rendered.reset(seed=5)
+    obs, *_ = rendered.step(np.zeros((2, 2), np.float32))
+    assert ((obs >= 0) & (obs <= [256, 220])).all()
+    rendered.close()
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * 4096 / 2**20
+
+
+def test_500_resets_do_not_grow_memory() -> None:
+    env = make(camera="analytic")
+    for seed in range(50):
+        env.reset(seed=seed)
+        env.step(np.ones(2, np.float32))
+    before = _rss_mb()
+    for seed in range(500):
+        env.reset(seed=seed)
+        env.step(np.ones(2, np.float32))
+    grown = _rss_mb() - before
+    env.close()
+    assert grown < 2.0, f"RSS grew {grown:.1f} MB over 500 resets"
+
+
+def test_rendering_does_not_grow_memory(render_env: BallChaseEnv) -> None:
+    for seed in range(20):
+        render_env.reset(seed=seed)
+    before = _rss_mb()
+    for seed in range(150):
+        render_env.reset(seed=seed)
+    grown = _rss_mb() - before
+    assert grown < 2.0, f"RSS grew {grown:.1f} MB over 150 rendered resets"
