@@ -16,6 +16,13 @@ use crate::error::CoreError;
 use crate::grid::Grid;
 use crate::table::{Learner, QTable, Scratch, Transitions};
 use crate::tabular::TabularQ;
+use crate::timing::{TimingError, UpdateTiming};
+
+impl From<TimingError> for PyErr {
+    fn from(e: TimingError) -> PyErr {
+        PyValueError::new_err(e.to_string())
+    }
+}
 
 impl From<CoreError> for PyErr {
     fn from(e: CoreError) -> PyErr {
@@ -97,6 +104,23 @@ fn rows(obj: &Bound<'_, PyAny>, arg: &str, n: usize) -> PyResult<(Vec<f64>, usiz
     }
 }
 
+/// Reads an optional seed, a whole number in [0, 2**64).
+fn seed_arg(obj: Option<&Bound<'_, PyAny>>, arg: &str) -> PyResult<Option<u64>> {
+    let Some(obj) = obj.filter(|o| !o.is_none()) else {
+        return Ok(None);
+    };
+    if obj.is_instance_of::<pyo3::types::PyBool>() || !obj.hasattr("__index__")? {
+        return Err(PyTypeError::new_err(format!(
+            "{}: expected an int or None, got {}",
+            arg,
+            obj.get_type().name()?
+        )));
+    }
+    obj.extract::<u64>()
+        .map(Some)
+        .map_err(|_| PyValueError::new_err(format!("{}: must lie in [0, 2**64), got {}", arg, obj)))
+}
+
 fn flags(obj: Option<&Bound<'_, PyAny>>, b: usize) -> PyResult<Vec<bool>> {
     let Some(obj) = obj.filter(|o| !o.is_none()) else {
         return Ok(Vec::new());
@@ -107,6 +131,12 @@ fn flags(obj: Option<&Bound<'_, PyAny>>, b: usize) -> PyResult<Vec<bool>> {
             "terminal: expected shape ({},), got {}",
             b,
             shape_str(&f.shape)
+        )));
+    }
+    if let Some(v) = f.data.iter().find(|&&v| v != 0.0 && v != 1.0) {
+        return Err(PyValueError::new_err(format!(
+            "terminal: expected booleans (or 0 and 1), got {}",
+            v
         )));
     }
     Ok(f.data.iter().map(|&v| v != 0.0).collect())
@@ -455,6 +485,9 @@ const DETACH_AT: usize = 256;
 #[pyclass(name = "QLearner", module = "cvq._core", subclass, frozen)]
 pub struct PyLearner {
     inner: Mutex<AnyLearner>,
+    /// State and action dimensions, fixed at construction: read without taking the lock.
+    n: usize,
+    m: usize,
 }
 
 impl PyLearner {
@@ -464,11 +497,7 @@ impl PyLearner {
     }
 
     fn dims(&self) -> (usize, usize) {
-        let l = self.lock();
-        (
-            l.table().state_grid().ndim(),
-            l.table().action_grid().ndim(),
-        )
+        (self.n, self.m)
     }
 
     fn with_detached<T: Send>(
@@ -486,20 +515,28 @@ impl PyLearner {
 
     fn build(
         kind: &str,
-        state: Grid,
-        action: Grid,
+        state_grid: &PyGrid,
+        action_grid: &PyGrid,
         alpha: f64,
         gamma: f64,
-        seed: Option<u64>,
+        seed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let seed = seed_arg(seed, "seed")?;
+        let (state, action) = (state_grid.inner.clone(), action_grid.inner.clone());
         let learner = match kind {
             "ContinuousQ" => {
                 AnyLearner::Continuous(ContinuousQ::new(state, action, alpha, gamma, seed)?)
             }
             _ => AnyLearner::Tabular(TabularQ::new(state, action, alpha, gamma, seed)?),
         };
+        let (n, m) = (
+            learner.table().state_grid().ndim(),
+            learner.table().action_grid().ndim(),
+        );
         Ok(PyLearner {
             inner: Mutex::new(learner),
+            n,
+            m,
         })
     }
 
@@ -730,8 +767,9 @@ impl PyLearner {
         x_next: &Bound<'py, PyAny>,
         terminal: Option<&Bound<'py, PyAny>>,
         epochs: usize,
-        shuffle: Option<u64>,
+        shuffle: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let shuffle = seed_arg(shuffle, "shuffle")?;
         let (xs, us, rs, xns, ts) = self.transitions_from(x, u, r, x_next, terminal)?;
         let t = Transitions {
             x: &xs,
@@ -876,16 +914,9 @@ impl PyContinuousQ {
         action_grid: PyRef<'_, PyGrid>,
         alpha: f64,
         gamma: f64,
-        seed: Option<u64>,
+        seed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyClassInitializer<Self>> {
-        let base = PyLearner::build(
-            "ContinuousQ",
-            state_grid.inner.clone(),
-            action_grid.inner.clone(),
-            alpha,
-            gamma,
-            seed,
-        )?;
+        let base = PyLearner::build("ContinuousQ", &state_grid, &action_grid, alpha, gamma, seed)?;
         Ok(PyClassInitializer::from(base).add_subclass(PyContinuousQ))
     }
 }
@@ -914,17 +945,170 @@ impl PyTabularQ {
         action_grid: PyRef<'_, PyGrid>,
         alpha: f64,
         gamma: f64,
-        seed: Option<u64>,
+        seed: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<PyClassInitializer<Self>> {
-        let base = PyLearner::build(
-            "TabularQ",
-            state_grid.inner.clone(),
-            action_grid.inner.clone(),
-            alpha,
-            gamma,
-            seed,
-        )?;
+        let base = PyLearner::build("TabularQ", &state_grid, &action_grid, alpha, gamma, seed)?;
         Ok(PyClassInitializer::from(base).add_subclass(PyTabularQ))
+    }
+}
+
+/// The paper's "time to update" (section 3.3): fed the state at every camera frame, it says
+/// when the learner should apply eq. (9).
+///
+/// It fires (``step`` returns True) when the contribution value of the dominant representative
+/// state (the vertex with the largest contribution) passes its maximum along the trajectory:
+/// online, when it has fallen more than ``hysteresis`` below its running maximum while the
+/// same vertex stays dominant; at most once per dominance period and, unless
+/// ``same_vertex=True``, only at a vertex other than the one of the last update (the quantized
+/// state must have changed). It also fires when ``timeout`` frames have passed without an
+/// update ("the situation doesn't change for a specific period"), and always on a terminal
+/// frame (goal, ball lost). After each firing the timing re-anchors at the current state.
+/// An experience is then (x at the last update, the action held since, the reward, x now,
+/// terminal).
+///
+/// Args:
+///     state_grid: the representative states (``cvq.Grid``) whose contribution values are watched.
+///     timeout: frames without an update after which it fires anyway (>= 1).
+///     hysteresis: how far (in contribution value, 0..1) the dominant contribution must fall
+///         below its maximum to count as a peak; absorbs sensor noise.
+///     same_vertex: also count a peak at the vertex of the last update.
+#[pyclass(name = "UpdateTiming", module = "cvq._core", frozen)]
+pub struct PyUpdateTiming {
+    grid: Grid,
+    inner: Mutex<UpdateTiming>,
+}
+
+impl PyUpdateTiming {
+    fn lock(&self) -> MutexGuard<'_, UpdateTiming> {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    fn state(&self, x: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+        let (xs, b) = points(x, "x", self.grid.ndim())?;
+        if b.is_some() {
+            return Err(PyValueError::new_err("x: expected one state, got a batch"));
+        }
+        self.grid.check_point("x", &xs)?;
+        Ok(xs)
+    }
+}
+
+#[pymethods]
+impl PyUpdateTiming {
+    #[new]
+    #[pyo3(signature = (state_grid, timeout = 30, hysteresis = 0.01, same_vertex = false))]
+    fn new(
+        state_grid: PyRef<'_, PyGrid>,
+        timeout: usize,
+        hysteresis: f64,
+        same_vertex: bool,
+    ) -> PyResult<Self> {
+        Ok(PyUpdateTiming {
+            grid: state_grid.inner.clone(),
+            inner: Mutex::new(UpdateTiming::new(timeout, hysteresis, same_vertex)?),
+        })
+    }
+
+    /// Starts an episode: ``x`` counts as the state at the last update.
+    fn reset(&self, x: &Bound<'_, PyAny>) -> PyResult<()> {
+        let x = self.state(x)?;
+        self.lock().reset(&self.grid, &x);
+        Ok(())
+    }
+
+    /// Feeds one camera frame's state; True means "update now" (the timing then re-anchors at ``x``).
+    #[pyo3(signature = (x, terminal = false))]
+    fn step(&self, x: &Bound<'_, PyAny>, terminal: bool) -> PyResult<bool> {
+        let x = self.state(x)?;
+        Ok(self.lock().step(&self.grid, &x, terminal).is_some())
+    }
+
+    /// Why the last ``step`` fired: "peak", "timeout", "terminal", or None if it did not.
+    #[getter]
+    fn reason(&self) -> Option<&'static str> {
+        self.lock().last_reason().map(|r| r.as_str())
+    }
+
+    /// Frames since the last update (0 right after one).
+    #[getter]
+    fn frames_since_update(&self) -> usize {
+        self.lock().frames_since_update()
+    }
+
+    /// The dominant representative state of the last frame fed.
+    #[getter]
+    fn dominant_vertex(&self) -> usize {
+        self.lock().dominant_vertex()
+    }
+
+    /// The dominant representative state at the last update.
+    #[getter]
+    fn anchor_vertex(&self) -> usize {
+        self.lock().anchor_vertex()
+    }
+
+    #[getter]
+    fn timeout(&self) -> usize {
+        self.lock().timeout()
+    }
+
+    #[getter]
+    fn hysteresis(&self) -> f64 {
+        self.lock().hysteresis()
+    }
+
+    #[getter]
+    fn same_vertex(&self) -> bool {
+        self.lock().same_vertex()
+    }
+
+    #[getter]
+    fn state_grid(&self) -> PyGrid {
+        PyGrid {
+            inner: self.grid.clone(),
+        }
+    }
+
+    /// Offline segmentation of a (T, n) trajectory with a fresh timing of these settings: the
+    /// frame indices that fire. Row 0 is the reset state; the others are not terminal.
+    fn fire_times<'py>(
+        &self,
+        py: Python<'py>,
+        trajectory: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<i64>>> {
+        let n = self.grid.ndim();
+        let (xs, _) = rows(trajectory, "trajectory", n)?;
+        crate::error::check_finite("trajectory", &xs)?;
+        let fired = self.lock().try_fire_times(&self.grid, &xs, n)?;
+        Ok(fired
+            .into_iter()
+            .map(|i| i as i64)
+            .collect::<Vec<_>>()
+            .into_pyarray(py))
+    }
+
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let me = slf.get();
+        let (t, h, s) = {
+            let l = me.lock();
+            (l.timeout(), l.hysteresis(), l.same_vertex())
+        };
+        let args = (me.state_grid(), t, h, s).into_pyobject(slf.py())?;
+        Ok((slf.get_type().into_any(), args))
+    }
+
+    fn __repr__(&self) -> String {
+        let l = self.lock();
+        format!(
+            "UpdateTiming(state_grid={} vertices {:?}, timeout={}, hysteresis={}, same_vertex={})",
+            self.grid.len(),
+            self.grid.shape(),
+            l.timeout(),
+            l.hysteresis(),
+            l.same_vertex()
+        )
     }
 }
 
@@ -935,5 +1119,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyLearner>()?;
     m.add_class::<PyContinuousQ>()?;
     m.add_class::<PyTabularQ>()?;
+    m.add_class::<PyUpdateTiming>()?;
     Ok(())
 }

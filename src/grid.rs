@@ -67,6 +67,12 @@ impl Grid {
                     ),
                 ));
             }
+            if !(high[k] - low[k]).is_finite() {
+                return Err(CoreError::new(
+                    "high",
+                    format!("axis {}: the span high - low overflows a float", k),
+                ));
+            }
             let step = (high[k] - low[k]) / (num[k] - 1) as f64;
             let mut pts: Vec<f64> = (0..num[k]).map(|i| low[k] + step * i as f64).collect();
             // The last point must be high itself, not high up to rounding.
@@ -280,6 +286,12 @@ impl Grid {
     /// The index of the representative vector nearest to `x` (largest contribution value).
     pub fn nearest(&self, x: &[f64]) -> usize {
         self.dominant(x).0
+    }
+}
+
+impl crate::timing::Dominant for Grid {
+    fn dominant(&self, x: &[f64]) -> (usize, f64) {
+        Grid::dominant(self, x)
     }
 }
 

@@ -11,6 +11,7 @@ pub mod grid;
 pub mod rng;
 pub mod table;
 pub mod tabular;
+pub mod timing;
 
 mod bindings;
 
@@ -19,3 +20,4 @@ pub use error::CoreError;
 pub use grid::Grid;
 pub use table::{Learner, QTable, Transitions};
 pub use tabular::TabularQ;
+pub use timing::{Reason, UpdateTiming};

@@ -5,7 +5,9 @@ actions, contribution values, eq. 2-4), ``ContinuousQ`` (the paper's method, eq.
 ``TabularQ`` (standard Q-learning, eq. 1) and ``UpdateTiming`` (the time to update, sec. 3.3).
 Importing cvq registers the gymnasium environment ``cvq/BallChase-v0``.
 """
-from cvq._core import ContinuousQ, Grid, QLearner, TabularQ, __version__
+from cvq._core import ContinuousQ, Grid, QLearner, TabularQ, UpdateTiming, __version__
 from cvq._persist import load
 
-__all__ = ["ContinuousQ", "Grid", "QLearner", "TabularQ", "load", "__version__"]
+__all__ = ["ContinuousQ", "Grid", "QLearner", "TabularQ", "UpdateTiming", "load", "__version__"]
+
+from cvq.envs import register_envs; register_envs()

@@ -41,15 +41,44 @@ def _grid_arrays(prefix: str, grid: Any) -> dict[str, np.ndarray]:
     return out
 
 
+def _field(data: Any, key: str, convert: Any) -> Any:
+    """Reads one field, turning a damaged one into an error that names it."""
+    if key not in data.files:
+        raise ValueError(f"the field {key!r} is missing")
+    try:
+        return convert(data[key])
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"the field {key!r} is damaged ({e})") from None
+
+
+def _scalar(kind: Any) -> Any:
+    def convert(a: np.ndarray) -> Any:
+        if a.ndim != 0:
+            raise ValueError(f"expected a scalar, got shape {a.shape}")
+        return kind(a.item()) if kind is not str or a.dtype.kind == "U" else _bad_str(a)
+
+    return convert
+
+
+def _bad_str(a: np.ndarray) -> Any:
+    raise ValueError(f"expected a string, got dtype {a.dtype}")
+
+
+def _vector(a: np.ndarray) -> np.ndarray:
+    if a.ndim != 1 or a.dtype.kind not in "fiu":
+        raise ValueError(f"expected a 1-D numeric array, got shape {a.shape} and dtype {a.dtype}")
+    return a.astype(np.float64)
+
+
 def _grid_from(prefix: str, data: Any) -> Any:
     from cvq._core import Grid
 
     axes = []
-    while f"{prefix}_axis_{len(axes)}" in data:
-        axes.append(np.asarray(data[f"{prefix}_axis_{len(axes)}"], dtype=np.float64))
+    while f"{prefix}_axis_{len(axes)}" in data.files:
+        axes.append(_field(data, f"{prefix}_axis_{len(axes)}", _vector))
     if not axes:
-        raise ValueError(f"path: the file has no {prefix} grid")
-    if bool(data[f"{prefix}_uniform"]):
+        raise ValueError(f"the {prefix} grid is missing")
+    if _field(data, f"{prefix}_uniform", _scalar(bool)):
         grid = Grid([a[0] for a in axes], [a[-1] for a in axes], [len(a) for a in axes])
         if all(np.array_equal(a, b) for a, b in zip(grid.points, axes)):
             return grid
@@ -73,39 +102,45 @@ def save_learner(learner: Any, path: PathLike) -> None:
         np.savez(f, **arrays)
 
 
-def load_learner(path: PathLike, cls: Any = None) -> Any:
-    """Read a learner written by ``save``; ``cls`` (if given) must be the class it holds."""
+def _read(data: Any, cls: Any) -> Any:
     from cvq import _core
 
+    if "format" not in data.files or _field(data, "format", _scalar(str)) != FORMAT:
+        raise ValueError("it is not a cvq learner file")
+    version = _field(data, "version", _scalar(int))
+    if version != VERSION:
+        raise ValueError(f"it has format version {version}; this cvq reads version {VERSION}")
+    kind = _field(data, "kind", _scalar(str))
+    if kind not in ("ContinuousQ", "TabularQ"):
+        raise ValueError(f"it holds an unknown learner kind {kind!r}")
+    if cls is not None and cls.__name__ not in (kind, "QLearner"):
+        raise ValueError(f"it holds a {kind}, not a {cls.__name__}")
+    learner = getattr(_core, kind)(
+        _grid_from("state", data),
+        _grid_from("action", data),
+        alpha=_field(data, "alpha", _scalar(float)),
+        gamma=_field(data, "gamma", _scalar(float)),
+        seed=0,
+    )
+    learner.q = _field(data, "q", lambda a: np.asarray(a, dtype=np.float64))
+    learner.rng_state = _field(data, "rng_state", lambda a: [int(v) for v in a.reshape(4).astype(np.uint64)])
+    return learner
+
+
+def load_learner(path: PathLike, cls: Any = None) -> Any:
+    """Read a learner written by ``save``; ``cls`` (if given) must be the class it holds."""
     where = os.fspath(path)
+    if not os.path.exists(where):
+        raise FileNotFoundError(f"path: no such file {where!r}")
     try:
-        with np.load(where, allow_pickle=False) as data:
-            if "format" not in data.files or str(data["format"]) != FORMAT:
-                raise ValueError(f"path: {where!r} is not a cvq learner file")
-            version = int(data["version"])
-            if version != VERSION:
-                raise ValueError(f"path: {where!r} has format version {version}; this cvq reads {VERSION}")
-            kind = str(data["kind"])
-            if kind not in ("ContinuousQ", "TabularQ"):
-                raise ValueError(f"path: {where!r} holds an unknown learner kind {kind!r}")
-            if cls is not None and cls.__name__ not in (kind, "QLearner"):
-                raise ValueError(f"path: {where!r} holds a {kind}, not a {cls.__name__}")
-            learner = getattr(_core, kind)(
-                _grid_from("state", data),
-                _grid_from("action", data),
-                alpha=float(data["alpha"]),
-                gamma=float(data["gamma"]),
-                seed=0,
-            )
-            learner.q = data["q"]
-            learner.rng_state = [int(v) for v in data["rng_state"]]
-            return learner
-    except (zipfile.BadZipFile, EOFError, KeyError) as e:
-        raise ValueError(f"path: {where!r} is not a readable cvq learner file ({e})") from None
-    except OSError as e:
-        if os.path.exists(where):
-            raise ValueError(f"path: {where!r} is not a readable cvq learner file ({e})") from None
-        raise
+        with open(where, "rb") as f:
+            data = np.load(f, allow_pickle=False)
+            if not isinstance(data, np.lib.npyio.NpzFile):
+                raise ValueError("it is a single numpy array, not a cvq learner archive")
+            with data:
+                return _read(data, cls)
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, TypeError, KeyError) as e:
+        raise ValueError(f"path: {where!r} is not a readable cvq learner file: {e}") from None
 
 
 def load(path: PathLike) -> Any:

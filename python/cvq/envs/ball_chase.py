@@ -53,16 +53,17 @@ class BallChaseEnv(gym.Env):
     straight above the robot's centre at 0.327 m, the height at which the optical axis meets
     the centre of a ball (radius 0.11 m) 0.5 m ahead. Focal lengths are 182.8 px
     (horizontal) and 190.5 px (vertical), principal point (128, 110). A ball straight ahead
-    is fully in view from 0.36 m (its image then touches the bottom edge) to beyond 10 m;
-    at 3 m its centroid is at y = 42 px and it is about 14 px wide.
+    is fully in view from 0.3 m (touching the robot; centroid y = 156 px) out to 20 m (the
+    far clipping plane; y = 30 px); at 3 m its centroid is at y = 43 px, its area 175 px,
+    and it stays fully in view up to bearings of +-30 degrees.
 
     Dynamics: a camera frame every 1/30 s with 4 physics sub-steps of 1/120 s in between
     (one render per frame). Each wheel (radius 0.05 m, track 0.30 m) is driven by a DC motor
     under torque control (pybullet's default velocity motors are switched off):
     torque = 0.25 N m * action - (0.25 / 14) N m s * omega (back-EMF, as joint damping) minus
     0.01 N m of Coulomb friction, so the speed saturates at about 0.66 m/s straight ahead
-    (3 m in about 5 s) with a time constant near 0.2 s, and the robot spins in place at
-    about 4.4 rad/s. The ball (0.43 kg) rolls with a little rolling friction and is pushed
+    (3 m in about 5 s) with a time constant of about 4 frames (90 % of top speed after 10
+    frames), and the robot spins in place at about 4.4 rad/s. The ball (0.43 kg) rolls with a little rolling friction and is pushed
     by the robot's body.
 
     ## Action Space
@@ -139,6 +140,8 @@ class BallChaseEnv(gym.Env):
     * `goal_tolerance`: goal radius in pixels (default 10, about +-7 cm in distance and
       +-3.5 degrees in bearing at 0.5 m).
     * `lost_penalty`: subtracted from the reward when the ball is lost (default 0).
+    * `start_distance_range`, `start_bearing_range`: the random start, (0.8, 3.0) m and
+      +-35 degrees.
     * `render_mode`: `"rgb_array"` (a 320 x 240 view from behind the robot with the camera
       image inset top right) or `"human"` (pybullet GUI, paced at `render_fps` = 30).
 
@@ -158,7 +161,6 @@ class BallChaseEnv(gym.Env):
     SUBSTEPS = 4  # 1/120 s physics steps: 8 would halve the analytic step rate
     SOLVER_ITERATIONS = 20  # the default 50 doubles the step cost for no visible change
     AXLE_HEIGHT = 0.05  # wheel radius: height of the base link origin above the floor
-    WHEEL_RADIUS = 0.05
     STALL_TORQUE = 0.25  # N m at action 1, motor at rest
     NO_LOAD_SPEED = 14.0  # rad/s at action 1 without load (0.7 m/s at the rim)
     COULOMB_TORQUE = 0.01  # N m of gearbox friction
