@@ -262,24 +262,31 @@ def segment_ball(rgb: NDArray[np.uint8]) -> BallImage:
     """Find the orange ball in an (H, W, 3) or (H, W, 4) uint8 image by its colour.
 
     A pixel is ball when red dominates strongly and green sits between (orange, not red
-    or yellow): ``R >= 40``, ``G <= 0.8 R``, ``B <= 0.35 R`` and ``G >= 0.2 R``. These ratios survive the
-    renderer's diffuse shading, which scales all three channels alike, and reject the grey
+    or yellow): ``R >= 40``, ``G <= 0.8 R``, ``B <= 0.35 R`` and ``G >= 0.2 R``. These
+    ratios survive the renderer's diffuse shading, which scales all three channels alike, and reject the grey
     floor, the blue robot, the black wheels and the sky. ``fully_in_view`` is true when no
     ball pixel touches the image border.
     """
     img = np.asarray(rgb)
-    r = img[..., 0].astype(np.int16)
-    g = img[..., 1].astype(np.int16)
-    b = img[..., 2].astype(np.int16)
+    H, W = img.shape[:2]
+    # one cheap test over the whole frame, R - G >= 8, which the full rule implies
+    # (R >= 40 and G <= 0.8 R) and which the grey floor, white sky and blue robot fail;
+    # the exact ratios then run on the few candidates only
+    cand = np.flatnonzero(np.subtract(img[..., 0], img[..., 1], dtype=np.int16).ravel() >= 8)
+    if cand.size == 0:
+        return _INVISIBLE
+    px = img.reshape(-1, img.shape[2])[cand]
+    r = px[:, 0].astype(np.int16)
+    g = px[:, 1].astype(np.int16)
+    b = px[:, 2].astype(np.int16)
     # integer arithmetic: 5*G <= 4*R  <=>  G <= 0.8 R, etc.
-    mask = (r >= 40) & (5 * g <= 4 * r) & (20 * b <= 7 * r) & (5 * g >= r)
-    cols = mask.sum(axis=0)
-    n = int(cols.sum())
+    keep = (r >= 40) & (5 * g <= 4 * r) & (20 * b <= 7 * r) & (5 * g >= r)
+    idx = cand[keep]
+    n = int(idx.size)
     if n == 0:
         return _INVISIBLE
-    rows = mask.sum(axis=1)
-    H, W = mask.shape
-    cx = float(cols @ (np.arange(W) + 0.5)) / n
-    cy = float(rows @ (np.arange(H) + 0.5)) / n
-    border = bool(cols[0] or cols[-1] or rows[0] or rows[-1])
+    rows, cols = np.divmod(idx, W)
+    cx = float(cols.mean()) + 0.5
+    cy = float(rows.mean()) + 0.5
+    border = bool(cols.min() == 0 or cols.max() == W - 1 or rows.min() == 0 or rows.max() == H - 1)
     return BallImage((cx, cy), float(n), True, not border)

@@ -213,7 +213,9 @@ class BallChaseEnv(gym.Env):
         self._build_scene()
 
         self._last_centroid = (0.0, 0.0)
-        self._image: NDArray[np.uint8] | None = None  # camera image of the current frame
+        # RGBA camera image of the current frame, as pybullet returned it: the RGB copy is
+        # made only when someone asks, it costs a fifth of a millisecond
+        self._image: NDArray[np.uint8] | None = None
         self._last_render_time = 0.0
 
     # ------------------------------------------------------------------ scene
@@ -398,7 +400,7 @@ class BallChaseEnv(gym.Env):
         """The robot camera's current (220, 256, 3) uint8 RGB image (a copy)."""
         if self._image is None:
             self._image = self._render_camera()
-        return self._image.copy()
+        return self._image[..., :3].copy()
 
     def ball_in_robot_frame(self) -> tuple[float, float, float]:
         """The ball centre in the robot frame (x forward, y left, z up from the floor), m."""
@@ -420,7 +422,7 @@ class BallChaseEnv(gym.Env):
                                 lightDirection=[0.3, 0.2, 1.0],
                                 renderer=pybullet.ER_TINY_RENDERER,
                                 flags=pybullet.ER_NO_SEGMENTATION_MASK)[2]
-        return np.ascontiguousarray(np.reshape(rgba, (H, W, 4))[..., :3])
+        return np.reshape(rgba, (H, W, 4))
 
     def _sample_start(self, distance: float | None, bearing: float | None) -> tuple[float, float]:
         if distance is not None and bearing is not None:
@@ -483,5 +485,5 @@ class BallChaseEnv(gym.Env):
             return centroid, info
         assert self._image is not None
         if self.observation_mode == "image":
-            return self._image.copy(), info
-        return {"centroid": centroid, "image": self._image.copy()}, info
+            return self._image[..., :3].copy(), info
+        return {"centroid": centroid, "image": self._image[..., :3].copy()}, info
