@@ -475,6 +475,9 @@ impl Learner for AnyLearner {
     ) -> f64 {
         dispatch!(self, l => l.update_with(s, x, u, r, xn, t))
     }
+    fn replay_epochs(&mut self, t: &Transitions, epochs: usize, shuffle: Option<u64>) -> Vec<f64> {
+        dispatch!(self, l => l.replay_epochs(t, epochs, shuffle))
+    }
 }
 
 /// Batches at least this long are computed with the interpreter detached.

@@ -5,7 +5,10 @@
 
 use crate::error::Result;
 use crate::grid::Grid;
-use crate::table::{Learner, QTable, Scratch};
+use crate::table::{sweeps, Learner, QTable, Scratch, Transitions};
+
+/// The most contribution values `fit` keeps between sweeps (16 bytes each: 256 MiB).
+const CACHE_LIMIT: usize = 1 << 24;
 
 #[derive(Debug, Clone)]
 pub struct ContinuousQ {
@@ -60,18 +63,7 @@ impl Learner for ContinuousQ {
         let t = &self.table;
         t.state_grid().weights_into(x, &mut s.xi, &mut s.xw);
         t.action_grid().weights_into(u, &mut s.ui, &mut s.uw);
-        let width = t.width();
-        let q = t.q();
-        let mut total = 0.0;
-        for (&i, &wi) in s.xi.iter().zip(&s.xw) {
-            let row = &q[i * width..(i + 1) * width];
-            let mut sum = 0.0;
-            for (&j, &wj) in s.ui.iter().zip(&s.uw) {
-                sum += wj * row[j];
-            }
-            total += wi * sum; // eq. (5)
-        }
-        total
+        self.q_of((&s.xi, &s.xw), (&s.ui, &s.uw)) // eq. (5)
     }
 
     fn max_q_with(&self, s: &mut Scratch, x: &[f64]) -> f64 {
@@ -111,20 +103,85 @@ impl Learner for ContinuousQ {
         x_next: &[f64],
         terminal: bool,
     ) -> f64 {
-        // The target uses the table before this update (Q^t in eq. 9).
-        let target = if terminal {
-            r
-        } else {
-            let t = &self.table;
+        let t = &self.table;
+        t.state_grid().weights_into(x, &mut s.xi, &mut s.xw);
+        t.action_grid().weights_into(u, &mut s.ui, &mut s.uw);
+        if !terminal {
             t.state_grid().weights_into(x_next, &mut s.ni, &mut s.nw);
-            r + t.gamma() * self.max_q_of(&s.ni, &s.nw)
+        }
+        let next = (!terminal).then_some((&s.ni[..], &s.nw[..]));
+        self.learn((&s.xi, &s.xw), (&s.ui, &s.uw), r, next)
+    }
+
+    /// The contribution values of a data set do not change between sweeps: compute them once.
+    fn replay_epochs(&mut self, t: &Transitions, epochs: usize, shuffle: Option<u64>) -> Vec<f64> {
+        let b = t.r.len();
+        let (sg, ag) = (self.table.state_grid(), self.table.action_grid());
+        let (cs, ca) = (sg.corners(), ag.corners());
+        if epochs < 2 || b.saturating_mul(2 * cs + ca) > CACHE_LIMIT {
+            return crate::table::replay_plain(self, t, epochs, shuffle);
+        }
+        let cache = |g: &crate::grid::Grid, rows: &[f64]| {
+            let (n, c) = (g.ndim(), g.corners());
+            let mut idx = vec![0usize; b * c];
+            let mut w = vec![0.0; b * c];
+            for ((x, i), wr) in rows
+                .chunks_exact(n)
+                .zip(idx.chunks_exact_mut(c))
+                .zip(w.chunks_exact_mut(c))
+            {
+                g.weights_into(x, i, wr);
+            }
+            (idx, w)
         };
-        let td = target - self.q_value_with(s, x, u);
+        let (xi, xw) = cache(sg, t.x);
+        let (ui, uw) = cache(ag, t.u);
+        let (ni, nw) = cache(sg, t.x_next);
+        sweeps(b, epochs, shuffle, |k| {
+            let (s, a) = (k * cs..(k + 1) * cs, k * ca..(k + 1) * ca);
+            let next = (!t.is_terminal(k)).then_some((&ni[s.clone()], &nw[s.clone()]));
+            self.learn(
+                (&xi[s.clone()], &xw[s]),
+                (&ui[a.clone()], &uw[a]),
+                t.r[k],
+                next,
+            )
+        })
+    }
+}
+
+type Corners<'a> = (&'a [usize], &'a [f64]);
+
+impl ContinuousQ {
+    /// eq. (9) from the contribution values of x, u and (unless terminal) x'.
+    fn learn(&mut self, x: Corners, u: Corners, r: f64, next: Option<Corners>) -> f64 {
+        // The target uses the table before this update (Q^t in eq. 9).
+        let target = match next {
+            Some((ni, nw)) => r + self.table.gamma() * self.max_q_of(ni, nw),
+            None => r,
+        };
+        let td = target - self.q_of(x, u);
         let alpha = self.table.alpha();
-        // eq. (9): Q_ij <- (1 - a w_i w_j) Q_ij + a w_i w_j (r + gamma maxQ), for all i, j.
-        self.table
-            .relax_block(&s.xi, &s.xw, &s.ui, &s.uw, alpha, target);
+        // Q_ij <- (1 - a w_i w_j) Q_ij + a w_i w_j (r + gamma maxQ), for every contributing pair.
+        self.table.relax_block(x.0, x.1, u.0, u.1, alpha, target);
         td
+    }
+
+    /// eq. (5) from contribution values.
+    fn q_of(&self, (xi, xw): Corners, (ui, uw): Corners) -> f64 {
+        let t = &self.table;
+        let width = t.width();
+        let q = t.q();
+        let mut total = 0.0;
+        for (&i, &wi) in xi.iter().zip(xw) {
+            let row = &q[i * width..(i + 1) * width];
+            let mut sum = 0.0;
+            for (&j, &wj) in ui.iter().zip(uw) {
+                sum += wj * row[j];
+            }
+            total += wi * sum;
+        }
+        total
     }
 }
 
@@ -332,5 +389,12 @@ mod tests {
             f2.fit(t, 3, Some(4)).unwrap()
         );
         assert_eq!(f1.table().q(), f2.table().q());
+        // Sweeps that reuse cached contribution values equal sweeps that recompute them.
+        let mut plain = paper();
+        let means = crate::table::replay_plain(&mut plain, &t, 3, Some(4));
+        let mut cached = paper();
+        assert_eq!(means, cached.fit(t, 3, Some(4)).unwrap());
+        assert_eq!(plain.table().q(), cached.table().q());
+        assert_eq!(plain.table().best(), cached.table().best());
     }
 }

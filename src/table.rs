@@ -255,6 +255,11 @@ pub struct Transitions<'a> {
 }
 
 impl Transitions<'_> {
+    #[inline]
+    pub fn is_terminal(&self, k: usize) -> bool {
+        self.terminal.get(k).copied().unwrap_or(false)
+    }
+
     /// Checks every transition before any is learned, so that a bad row changes nothing.
     pub fn check(&self, table: &QTable) -> Result<usize> {
         let (n, m) = (table.state_grid().ndim(), table.action_grid().ndim());
@@ -313,7 +318,7 @@ impl Scratch {
 
 /// A Q-learner on a grid of representative states and actions. Implementors give the
 /// unchecked arithmetic of their equations; the checked, single and batched forms follow.
-pub trait Learner {
+pub trait Learner: Sized {
     fn table(&self) -> &QTable;
     fn table_mut(&mut self) -> &mut QTable;
 
@@ -451,23 +456,14 @@ pub trait Learner {
     /// `shuffle = Some(seed)`, in a fresh permutation each sweep. Returns each sweep's
     /// mean absolute TD error.
     fn fit(&mut self, t: Transitions, epochs: usize, shuffle: Option<u64>) -> Result<Vec<f64>> {
-        let b = t.check(self.table())?;
-        let mut order: Vec<usize> = (0..b).collect();
-        let mut rng = shuffle.map(Xoshiro256pp::seed_from_u64);
-        let mut means = Vec::with_capacity(epochs);
-        for _ in 0..epochs {
-            if let Some(r) = rng.as_mut() {
-                r.shuffle(&mut order);
-            }
-            let td = self.replay(&t, &order);
-            let mean = if b == 0 {
-                0.0
-            } else {
-                td.iter().map(|e| e.abs()).sum::<f64>() / b as f64
-            };
-            means.push(mean);
-        }
-        Ok(means)
+        t.check(self.table())?;
+        Ok(self.replay_epochs(&t, epochs, shuffle))
+    }
+
+    /// The sweeps of `fit` on checked transitions; a learner may override it to reuse work
+    /// that does not change between sweeps.
+    fn replay_epochs(&mut self, t: &Transitions, epochs: usize, shuffle: Option<u64>) -> Vec<f64> {
+        replay_plain(self, t, epochs, shuffle)
     }
 
     /// Unchecked replay of checked transitions in the given order.
@@ -480,7 +476,7 @@ pub trait Learner {
         order
             .iter()
             .map(|&k| {
-                let terminal = t.terminal.get(k).copied().unwrap_or(false);
+                let terminal = t.is_terminal(k);
                 self.update_with(
                     &mut s,
                     &t.x[k * n..(k + 1) * n],
@@ -492,4 +488,53 @@ pub trait Learner {
             })
             .collect()
     }
+}
+
+/// Runs `epochs` sweeps of `step` over `b` transitions, in order or in a seeded fresh
+/// permutation each sweep; returns each sweep's mean absolute TD error.
+pub fn sweeps(
+    b: usize,
+    epochs: usize,
+    shuffle: Option<u64>,
+    mut step: impl FnMut(usize) -> f64,
+) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..b).collect();
+    let mut rng = shuffle.map(Xoshiro256pp::seed_from_u64);
+    (0..epochs)
+        .map(|_| {
+            if let Some(r) = rng.as_mut() {
+                r.shuffle(&mut order);
+            }
+            let total: f64 = order.iter().map(|&k| step(k).abs()).sum();
+            if b == 0 {
+                0.0
+            } else {
+                total / b as f64
+            }
+        })
+        .collect()
+}
+
+/// `fit`'s sweeps with every contribution value computed afresh.
+pub fn replay_plain<L: Learner>(
+    l: &mut L,
+    t: &Transitions,
+    epochs: usize,
+    shuffle: Option<u64>,
+) -> Vec<f64> {
+    let mut s = l.scratch();
+    let (n, m) = (
+        l.table().state_grid().ndim(),
+        l.table().action_grid().ndim(),
+    );
+    sweeps(t.r.len(), epochs, shuffle, |k| {
+        l.update_with(
+            &mut s,
+            &t.x[k * n..(k + 1) * n],
+            &t.u[k * m..(k + 1) * m],
+            t.r[k],
+            &t.x_next[k * n..(k + 1) * n],
+            t.is_terminal(k),
+        )
+    })
 }
