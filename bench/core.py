@@ -1,6 +1,7 @@
 """Speed of the Rust core against a straightforward numpy implementation, in one run.
 
-Prints updates per second for ``update_batch`` (offline replay), for a Python loop of
+Prints updates per second for ``update_batch``, for ``fit`` (offline replay of a fixed data
+set over several sweeps, which computes the contribution values once), for a Python loop of
 ``update``, and for a per-transition numpy implementation of eq. (9), on the paper's
 configuration (2-D state 9x9, 2-D action 5x5) and on a 4-D state (10^4 vertices) with a 2-D
 action; the cost of one ``update`` call from Python; and batch greedy actions per second.
@@ -79,6 +80,8 @@ def bench(name: str, state: cvq.Grid, action: cvq.Grid, quick: bool) -> None:
     x, u, r, xn = data(state, action, b)
     learner = cvq.ContinuousQ(state, action, seed=0)
     batch = rate(lambda: learner.update_batch(x, u, r, xn), b)
+    sweeps = 5
+    replay = rate(lambda: learner.fit(x, u, r, xn, epochs=sweeps), sweeps * b)
     k = min(b, 20_000)
     loop = rate(lambda: [learner.update(x[i], u[i], r[i], xn[i]) for i in range(k)], k)
     ref = NumpyContinuousQ(state, action)
@@ -87,6 +90,7 @@ def bench(name: str, state: cvq.Grid, action: cvq.Grid, quick: bool) -> None:
     greedy = rate(lambda: learner.greedy_action(x), b)
     print(f"\n{name}: state {state.shape} ({len(state)} vertices), action {action.shape}")
     print(f"  update_batch       {batch:14,.0f} updates/s   {batch / numpy_rate:8.0f}x numpy")
+    print(f"  fit ({sweeps} sweeps)     {replay:14,.0f} updates/s   {replay / numpy_rate:8.0f}x numpy")
     print(f"  loop of update()   {loop:14,.0f} updates/s   {loop / numpy_rate:8.0f}x numpy   ({1e6 / loop:.2f} us per call)")
     print(f"  numpy per step     {numpy_rate:14,.0f} updates/s   {1:8.0f}x")
     print(f"  greedy_action(B)   {greedy:14,.0f} states/s")

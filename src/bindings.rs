@@ -43,6 +43,10 @@ fn shape_str(s: &[usize]) -> String {
     }
 }
 
+fn batch_str(b: Option<usize>) -> String {
+    b.map_or("one point".to_string(), |b| format!("a batch of {}", b))
+}
+
 /// An input converted to an owned, contiguous float64 buffer with its shape.
 struct Floats {
     data: Vec<f64>,
@@ -50,6 +54,12 @@ struct Floats {
 }
 
 fn floats(obj: &Bound<'_, PyAny>, arg: &str) -> PyResult<Floats> {
+    if obj.is_none() {
+        return Err(PyTypeError::new_err(format!(
+            "{}: expected an array of numbers, got None",
+            arg
+        )));
+    }
     let arr = obj
         .extract::<PyArrayLikeDyn<'_, f64, AllowTypeChange>>()
         .map_err(|_| {
@@ -102,6 +112,13 @@ fn rows(obj: &Bound<'_, PyAny>, arg: &str, n: usize) -> PyResult<(Vec<f64>, usiz
             shape_str(s)
         ))),
     }
+}
+
+/// Checks a count of frames, sweeps or actions.
+fn count_arg(v: i64, arg: &str) -> PyResult<usize> {
+    usize::try_from(v).map_err(|_| {
+        PyValueError::new_err(format!("{}: must be a whole number >= 0, got {}", arg, v))
+    })
 }
 
 /// Reads an optional seed, a whole number in [0, 2**64).
@@ -268,11 +285,13 @@ impl PyGrid {
         PyTuple::new(py, self.inner.shape())
     }
 
+    /// The lowest representative value on each axis, an (n,) array.
     #[getter]
     fn low<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         self.inner.low().into_pyarray(py)
     }
 
+    /// The highest representative value on each axis, an (n,) array.
     #[getter]
     fn high<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         self.inner.high().into_pyarray(py)
@@ -289,7 +308,7 @@ impl PyGrid {
 
     /// Whether the grid is evenly spaced (built by ``Grid(low, high, num)``).
     #[getter]
-    fn uniform(&self) -> bool {
+    fn is_uniform(&self) -> bool {
         self.inner.is_uniform()
     }
 
@@ -391,7 +410,8 @@ impl PyGrid {
         let mut h = std::collections::hash_map::DefaultHasher::new();
         for a in self.inner.axes() {
             for v in a {
-                v.to_bits().hash(&mut h);
+                // -0.0 == 0.0, so both must hash alike.
+                (v + 0.0).to_bits().hash(&mut h);
             }
         }
         h.finish()
@@ -657,8 +677,8 @@ impl PyLearner {
         let (us, bu) = points(u, "u", m)?;
         if b != bu {
             return Err(PyValueError::new_err(format!(
-                "u: x and u must both be single points or batches of the same length, got {:?} and {:?}",
-                b, bu
+                "u: x and u must both be single points or both batches of the same length, got {} and {}",
+                batch_str(b), batch_str(bu)
             )));
         }
         let out = self.with_detached(py, b.unwrap_or(0) >= DETACH_AT, |l| {
@@ -723,10 +743,13 @@ impl PyLearner {
         let (xs, b) = points(x, "x", n)?;
         let (us, bu) = points(u, "u", m)?;
         let (xns, bn) = points(x_next, "x_next", n)?;
-        if b.is_some() || bu.is_some() || bn.is_some() {
-            return Err(PyValueError::new_err(
-                "x: update takes one transition; use update_batch for a batch",
-            ));
+        for (arg, batch) in [("x", b), ("u", bu), ("x_next", bn)] {
+            if batch.is_some() {
+                return Err(PyValueError::new_err(format!(
+                    "{}: update takes one transition; use update_batch for a batch",
+                    arg
+                )));
+            }
         }
         Ok(self.lock().update(&xs, &us, r, &xns, terminal)?)
     }
@@ -769,9 +792,10 @@ impl PyLearner {
         r: &Bound<'py, PyAny>,
         x_next: &Bound<'py, PyAny>,
         terminal: Option<&Bound<'py, PyAny>>,
-        epochs: usize,
+        epochs: i64,
         shuffle: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let epochs = count_arg(epochs, "epochs")?;
         let shuffle = seed_arg(shuffle, "shuffle")?;
         let (xs, us, rs, xns, ts) = self.transitions_from(x, u, r, x_next, terminal)?;
         let t = Transitions {
@@ -786,9 +810,14 @@ impl PyLearner {
     }
 
     /// Uniform random actions in the action box from the learner's own seeded generator (the
-    /// paper explores with random actions): (m,) for ``n=None``, else (n, m).
-    #[pyo3(signature = (n = None))]
-    fn random_action<'py>(&self, py: Python<'py>, n: Option<usize>) -> PyResult<Bound<'py, PyAny>> {
+    /// paper explores with random actions): (m,) for ``size=None``, else (size, m).
+    #[pyo3(signature = (size = None))]
+    fn random_action<'py>(
+        &self,
+        py: Python<'py>,
+        size: Option<i64>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let n = size.map(|s| count_arg(s, "size")).transpose()?;
         let mut l = self.lock();
         let m = l.table().action_grid().ndim();
         let mut out = vec![0.0; n.unwrap_or(1) * m];
@@ -806,10 +835,14 @@ impl PyLearner {
     }
 
     #[setter]
-    fn set_rng_state(&self, s: Vec<u64>) -> PyResult<()> {
-        let words: [u64; 4] = s
-            .try_into()
-            .map_err(|_| PyValueError::new_err("rng_state: expected 4 unsigned 64-bit words"))?;
+    fn set_rng_state(&self, s: &Bound<'_, PyAny>) -> PyResult<()> {
+        let bad = || PyValueError::new_err("rng_state: expected 4 whole numbers in [0, 2**64)");
+        let words: Vec<u64> = s
+            .try_iter()
+            .map_err(|_| bad())?
+            .map(|w| w.and_then(|w| w.extract::<u64>()).map_err(|_| bad()))
+            .collect::<PyResult<_>>()?;
+        let words: [u64; 4] = words.try_into().map_err(|_| bad())?;
         Ok(self.lock().table_mut().set_rng_state(words)?)
     }
 
@@ -832,6 +865,7 @@ impl PyLearner {
             .call_method1("load_learner", (path, cls))
     }
 
+    /// The table and the generator state, for pickling.
     fn __getstate__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         d.set_item("q", self.q(py)?)?;
@@ -839,6 +873,7 @@ impl PyLearner {
         Ok(d)
     }
 
+    /// Restores what ``__getstate__`` returned.
     fn __setstate__(&self, state: &Bound<'_, PyDict>) -> PyResult<()> {
         let q = state
             .get_item("q")?
@@ -847,7 +882,7 @@ impl PyLearner {
             .get_item("rng_state")?
             .ok_or_else(|| PyValueError::new_err("state: missing 'rng_state'"))?;
         self.set_q(&q)?;
-        self.set_rng_state(rng.extract()?)
+        self.set_rng_state(&rng)
     }
 
     fn __reduce__<'py>(
@@ -1002,10 +1037,11 @@ impl PyUpdateTiming {
     #[pyo3(signature = (state_grid, timeout = 30, hysteresis = 0.01, same_vertex = false))]
     fn new(
         state_grid: PyRef<'_, PyGrid>,
-        timeout: usize,
+        timeout: i64,
         hysteresis: f64,
         same_vertex: bool,
     ) -> PyResult<Self> {
+        let timeout = count_arg(timeout, "timeout")?;
         Ok(PyUpdateTiming {
             grid: state_grid.inner.clone(),
             inner: Mutex::new(UpdateTiming::new(timeout, hysteresis, same_vertex)?),
@@ -1019,7 +1055,8 @@ impl PyUpdateTiming {
         Ok(())
     }
 
-    /// Feeds one camera frame's state; True means "update now" (the timing then re-anchors at ``x``).
+    /// Feeds one camera frame's state; True means "update now" (the timing then re-anchors at
+    /// ``x``). Called before any ``reset``, it starts the episode at ``x`` as ``reset`` would.
     #[pyo3(signature = (x, terminal = false))]
     fn step(&self, x: &Bound<'_, PyAny>, terminal: bool) -> PyResult<bool> {
         let x = self.state(x)?;
@@ -1050,21 +1087,25 @@ impl PyUpdateTiming {
         self.lock().anchor_vertex()
     }
 
+    /// Frames without an update after which the timing fires anyway.
     #[getter]
     fn timeout(&self) -> usize {
         self.lock().timeout()
     }
 
+    /// How far the dominant contribution value must fall below its maximum to count as a peak.
     #[getter]
     fn hysteresis(&self) -> f64 {
         self.lock().hysteresis()
     }
 
+    /// Whether a peak at the vertex of the last update also counts.
     #[getter]
     fn same_vertex(&self) -> bool {
         self.lock().same_vertex()
     }
 
+    /// The representative states whose contribution values are watched.
     #[getter]
     fn state_grid(&self) -> PyGrid {
         PyGrid {
@@ -1110,11 +1151,13 @@ impl PyUpdateTiming {
             self.grid.shape(),
             l.timeout(),
             l.hysteresis(),
-            l.same_vertex()
+            if l.same_vertex() { "True" } else { "False" }
         )
     }
 }
 
+/// The Rust core of cvq: Grid (representative states and actions, contribution values,
+/// eq. 2-4), ContinuousQ (eq. 5-9), TabularQ (eq. 1) and UpdateTiming (section 3.3).
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -35,7 +35,7 @@ PathLike = Union[str, "os.PathLike[str]"]
 
 
 def _grid_arrays(prefix: str, grid: Any) -> dict[str, np.ndarray]:
-    out = {f"{prefix}_uniform": np.array(grid.uniform)}
+    out = {f"{prefix}_uniform": np.array(grid.is_uniform)}
     for k, pts in enumerate(grid.points):
         out[f"{prefix}_axis_{k}"] = np.asarray(pts, dtype=np.float64)
     return out

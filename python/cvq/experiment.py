@@ -66,7 +66,7 @@ class Args:
     """output folder (figures, metrics.json, dataset.npz, agents)"""
     seed: int = 0
     """seed of everything: collection resets and actions, learners, evaluation starts"""
-    collect_frames: int = 120_000
+    collect_frames: int = 400_000
     """frames (1/30 s each) of random exploration to collect (paper: random action selection)"""
     collect_camera: str = "analytic"
     """camera of the collection env: "analytic" (projected centroid, fast) or "render" (segmented image)"""
@@ -111,16 +111,19 @@ class Args:
     """processes for the batch runs (1 = in this process)"""
     fig9_frames: int = 240
     """figure 9: frames of the run in which the ball is pushed from one side to the other"""
-    fig9_push_frame: int = 90
+    fig9_push_frame: int = 75
     """figure 9: frame at which the ball is pushed"""
+    fig9_distance: float = 2.0
+    """figure 9: initial ball distance (m); it starts at 0.7 x the widest visible bearing, on the left"""
+    fig9_push_speed: float = 1.5
+    """figure 9: sideways speed (m/s, to the robot's right) given to the ball at fig9_push_frame"""
     progress: bool = True
     """show progress bars"""
 
     @classmethod
     def quick(cls, **kw) -> "Args":
         """Small settings for tests and the notebook (< 2 min on 2 cores)."""
-        base = dict(collect_frames=30_000, max_sweeps=100, batch_starts=50, batch_camera="analytic",
-                    eval_frames=240, fig9_frames=150, fig9_push_frame=60)
+        base = dict(collect_frames=120_000, batch_starts=50, batch_camera="analytic")
         base.update(kw)
         return cls(**base)
 
@@ -208,6 +211,18 @@ def run_policy(env, agent: Agent, *, seed: int, distance: float, bearing: float,
     obs, info = base.reset(seed=seed, options={"ball_distance": distance, "ball_bearing": bearing})
     cents = [np.asarray(obs, dtype=np.float64)]
     acts: List[np.ndarray] = []
+    poses: List[np.ndarray] = []
+    balls: List[np.ndarray] = []
+
+    def track(inf) -> None:
+        if "robot_pose" in inf and "ball_position" in inf:
+            pose = np.asarray(inf["robot_pose"], dtype=np.float64)
+            bx, by = np.asarray(inf["ball_position"], dtype=np.float64)[:2]
+            c, s_ = math.cos(pose[2]), math.sin(pose[2])
+            poses.append(pose)
+            balls.append(np.array([pose[0] + c * bx - s_ * by, pose[1] + s_ * bx + c * by]))
+
+    track(info)
     first_goal: Optional[int] = None
     lost_at: Optional[int] = None
     images: Dict[int, Dict[str, np.ndarray]] = {}
@@ -227,6 +242,7 @@ def run_policy(env, agent: Agent, *, seed: int, distance: float, bearing: float,
         a = agent.act(obs)
         acts.append(np.asarray(a, dtype=np.float64))
         obs, _r, _term, _trunc, info = base.step(a)
+        track(info)
         if info.get("ball_lost", False):
             lost_at = t
             break
@@ -240,6 +256,7 @@ def run_policy(env, agent: Agent, *, seed: int, distance: float, bearing: float,
     u = np.array(acts) if acts else np.zeros((0, 2))
     return {"centroid": c, "action": u, "first_goal": first_goal, "lost_at": lost_at,
             "error": np.hypot(c[:, 0] - GOAL[0], c[:, 1] - GOAL[1]), "images": images,
+            "robot_pose": np.array(poses) if poses else None, "ball_world": np.array(balls) if balls else None,
             "seed": seed, "distance": distance, "bearing": bearing}
 
 
@@ -423,9 +440,8 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
     figs["fig8"] = plots.motor_commands(step, out / "fig8_motor_commands.png", fps=env_fps)
     fenv = make_env("render", args.goal_tolerance, render_mode="rgb_array")
     push_v = fig9_push_velocity(args)
-    n_shots = 8
-    capture = np.linspace(0, args.fig9_frames, n_shots).round().astype(int).tolist()
-    fig9_run = run_policy(fenv, agents["cvq"], seed=args.seed, distance=2.5,
+    capture = fig9_capture_frames(args)
+    fig9_run = run_policy(fenv, agents["cvq"], seed=args.seed, distance=args.fig9_distance,
                           bearing=0.7 * max_bearing, frames=args.fig9_frames, goal_tolerance=goal_tol,
                           push=(args.fig9_push_frame, push_v), capture=capture, third_person=True)
     fenv.close()
@@ -462,6 +478,13 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
     return metrics
 
 
+def fig9_capture_frames(args: Args) -> List[int]:
+    """Frames shown in figure 9: two before the push, the push, five after it, the last."""
+    p, n = args.fig9_push_frame, args.fig9_frames
+    cand = [0, p // 2, p, p + 8, p + 16, p + 30, p + 60, n]
+    return sorted({min(max(c, 0), n) for c in cand})
+
+
 def fig9_push_velocity(args: Args) -> Tuple[float, float]:
-    """Velocity (robot frame, m/s) that pushes the ball from the left of the view to the right."""
-    return (0.0, -1.2)
+    """Velocity (robot frame, m/s: x forward, y left) that pushes the ball to the right."""
+    return (0.0, -float(args.fig9_push_speed))

@@ -121,31 +121,57 @@ def motor_commands(step: Dict[str, Dict[str, Any]], path, fps: float = 30.0) -> 
 
 
 def chase_strip(run: Dict[str, Any], path, fps: float = 30.0, push_frame: Optional[int] = None) -> Path:
-    """Figure 9: the robot's camera (top) and a third-person view (bottom) at a few frames of a
-    run in which the ball is pushed from one side to the other."""
+    """Figure 9: the robot's camera (top row) and a third-person view (middle row) at a few
+    frames of a run in which the ball is pushed from one side to the other, and the paths of
+    robot and ball seen from above (bottom)."""
     frames = sorted(run["images"])
     has_third = any("third" in run["images"][t] for t in frames)
-    rows = 2 if has_third else 1
+    has_paths = run.get("robot_pose") is not None and run.get("ball_world") is not None
     n = max(len(frames), 1)
-    fig, axes = plt.subplots(rows, n, figsize=(1.9 * n, 1.9 * rows + 0.6), squeeze=False)
+    rows = 1 + int(has_third)
+    heights = [1.0] * rows + ([2.2] if has_paths else [])
+    fig = plt.figure(figsize=(1.75 * n, 1.6 * rows + (3.2 if has_paths else 0) + 0.5))
+    gs = fig.add_gridspec(len(heights), n, height_ratios=heights, hspace=0.25, wspace=0.05)
     for k, t in enumerate(frames):
         shot = run["images"][t]
-        ax = axes[0, k]
+        ax = fig.add_subplot(gs[0, k])
         ax.imshow(shot["camera"])
-        ax.set_title(f"t={t / fps:.1f} s" + (" (push)" if push_frame is not None and
-                                             t >= push_frame and (k == 0 or frames[k - 1] < push_frame)
-                                             else ""), fontsize=7)
+        pushed = push_frame is not None and t >= push_frame and (k == 0 or frames[k - 1] < push_frame)
+        ax.set_title(f"t={t / fps:.1f} s" + (" (pushed)" if pushed else ""), fontsize=7)
         ax.axis("off")
         if has_third:
-            axes[1, k].imshow(shot.get("third", np.zeros((2, 2, 3), np.uint8)))
-            axes[1, k].axis("off")
-    for k in range(len(frames), n):
-        for r in range(rows):
-            axes[r, k].axis("off")
+            ax3 = fig.add_subplot(gs[1, k])
+            ax3.imshow(shot.get("third", np.zeros((2, 2, 3), np.uint8)))
+            ax3.axis("off")
+    if has_paths:
+        ax = fig.add_subplot(gs[-1, :])
+        pose, ball = run["robot_pose"], run["ball_world"]
+        # world x forward at the start -> plot upwards; world y (left) -> plot to the left
+        ax.plot(-pose[:, 1], pose[:, 0], color="tab:blue", lw=1.5, label="robot")
+        ax.plot(-ball[:, 1], ball[:, 0], color="tab:orange", lw=1.5, label="ball")
+        if push_frame is not None and push_frame < len(ball):
+            ax.plot(-ball[push_frame, 1], ball[push_frame, 0], "k^", ms=6, label="push")
+        last = None
+        for k, t in enumerate(frames):
+            if t < len(pose):
+                ax.plot(-pose[t, 1], pose[t, 0], "o", color="tab:blue", ms=3)
+                ax.plot(-ball[t, 1], ball[t, 0], "o", color="tab:orange", ms=3)
+                pt = np.array([-ball[t, 1], ball[t, 0]])
+                if last is None or np.hypot(*(pt - last)) > 0.12:
+                    ax.annotate(f"{t / fps:.1f} s", tuple(pt), fontsize=6, xytext=(3, 3),
+                                textcoords="offset points")
+                    last = pt
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel("to the right of the start pose [m]")
+        ax.set_ylabel("ahead [m]")
+        ax.legend(fontsize=7, loc="lower right")
+        ax.grid(alpha=0.3)
     title = "Fig. 9: continuous valued Q-learning chasing a ball"
     if push_frame is not None:
-        title += f" pushed from left to right at t={push_frame / fps:.1f} s"
+        title += f" pushed to the right at t={push_frame / fps:.1f} s"
     if run["lost_at"] is not None:
         title += f" (ball lost at t={run['lost_at'] / fps:.1f} s)"
-    fig.suptitle(title + "\ntop: robot camera; bottom: third-person view", fontsize=8)
+    sub = "top: robot camera" + ("; middle: third-person view" if has_third else "") + \
+        ("; bottom: paths from above" if has_paths else "")
+    fig.suptitle(title + "\n" + sub, fontsize=8)
     return _save(fig, path)

@@ -1,0 +1,732 @@
+"""Typed interface of ``cvq._core``, the Rust core of cvq.
+
+Continuous Valued Q-learning (Y. Takahashi, M. Takeda and M. Asada, 1999). The classes here
+are re-exported from ``cvq``:
+
+* :class:`Grid` -- representative states or actions and their contribution values
+  (section 3.1, eq. 2-4);
+* :class:`QLearner` -- the common interface of the two learners;
+* :class:`ContinuousQ` -- the paper's method (section 3.2, eq. 5-9);
+* :class:`TabularQ` -- standard one-step Q-learning on the same grids (eq. 1), the baseline;
+* :class:`UpdateTiming` -- the "time to update" of section 3.3.
+
+Conventions used in the shapes below: a state grid has ``n`` axes and ``N`` vertices (the
+representative states ``s_i``), an action grid ``m`` axes and ``M`` vertices (the
+representative actions ``a_j``), and ``B`` is the length of a batch.
+
+Inputs are array-likes (lists, tuples, numpy arrays of any real dtype and memory layout);
+they are copied to float64. Every method checks all its input before it changes anything:
+a wrong shape or a NaN/infinite value raises ``ValueError`` (the message starts with the
+argument's name and gives the expected shape), an input that is not numeric raises
+``TypeError``.
+
+Static typing of "one point or a batch": the methods that give a float for one point and an
+array for a batch are overloaded. A Python scalar or a flat sequence (``[0.1, 0.2]``) is one
+point and types as ``float``; a nested sequence (``[[0.1, 0.2], ...]``) is a batch and types
+as an array. A numpy array's number of dimensions is not known statically, so an ndarray
+argument gives the union ``float | NDArray[np.float64]``: narrow it with ``float(...)`` or
+``np.asarray(...)``.
+"""
+
+import os
+from collections.abc import Iterable, Sequence
+from typing import Literal, SupportsFloat, SupportsIndex, final, overload
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from typing_extensions import Self, TypeAlias, disjoint_base
+
+__version__: str
+"""The version of the cvq package the core was built from (``Cargo.toml``)."""
+
+__all__ = ["__version__", "Grid", "QLearner", "ContinuousQ", "TabularQ", "UpdateTiming"]
+
+_Point: TypeAlias = float | Sequence[float]
+"""One point statically known as such: a scalar (for a 1-axis grid) or a flat sequence."""
+
+_Batch: TypeAlias = Sequence[Sequence[float]]
+"""A batch of points statically known as such: a sequence of flat sequences."""
+
+_Flag: TypeAlias = bool | np.bool_
+"""A single terminal flag: a Python ``bool`` or a numpy bool (an ``int`` raises TypeError)."""
+
+_Path: TypeAlias = str | os.PathLike[str]
+
+@final
+class Grid:
+    """Representative states (or actions): the vertices of a grid over a box.
+
+    Section 3.1 of the paper: the ``n``-dimensional space is tessellated into hyper cubes
+    whose vertices are the representative vectors ``x^i`` (``i = 1 .. N``). An input ``x``
+    is described by its contribution vector ``w^x = (w_1^x, ..., w_N^x)`` (eq. 2-3): only the
+    ``2^n`` vertices of the hyper cube holding ``x`` contribute, each with the volume of the
+    hyper box diagonal to it; the values are non-negative and sum to one (eq. 4).
+
+    ``Grid(low, high, num)`` places ``num[k] >= 2`` evenly spaced values from ``low[k]`` to
+    ``high[k]`` (both included) on axis ``k``; :meth:`from_points` takes explicit, strictly
+    increasing breakpoints per axis, and the contribution values then use each cell's own
+    width as the unit length (footnote 1 of the paper: "the unit length is determined by
+    normalizing the length of each axis appropriately").
+
+    Vertices are numbered in numpy C order (the last axis varies fastest), so vertex ``i``
+    is ``grid.vertices[i]`` and the table ``Q_ij`` of a learner is indexed by these numbers.
+    Inputs outside the box are clamped to its boundary. A grid is immutable, hashable,
+    compares equal to a grid with the same breakpoints, and pickles.
+
+    Example::
+
+        >>> import cvq
+        >>> states = cvq.Grid(low=[0, 0], high=[256, 220], num=[9, 9])  # the paper's image
+        >>> actions = cvq.Grid([-1, -1], [1, 1], 5)                   # 5 x 5 motor commands
+        >>> len(states), states.shape, states.ndim
+        (81, (9, 9), 2)
+        >>> idx, w = states.weights([40.0, 30.0])                      # 2^n = 4 vertices
+        >>> float(w.sum())
+        1.0
+
+    Args:
+        low: lower corner of the box, shape ``(n,)`` (a scalar makes a 1-axis grid).
+        high: upper corner of the box, shape ``(n,)``; ``high[k] > low[k]``.
+        num: points per axis, an int for every axis or ``n`` ints, each a whole number >= 2.
+
+    Raises:
+        TypeError: ``low``, ``high`` or ``num`` is not numeric.
+        ValueError: ``low``/``high`` are not 1-D or differ in length, a bound is not finite,
+            ``low[k] >= high[k]``, ``num`` has the wrong length or a value that is not a whole
+            number >= 2, or the grid would have more than 2**40 vertices.
+    """
+
+    def __new__(cls, low: ArrayLike, high: ArrayLike, num: ArrayLike) -> Self: ...
+    @classmethod
+    def from_points(cls, points: Iterable[ArrayLike]) -> Grid:
+        """A grid from explicit breakpoints, one strictly increasing sequence per axis.
+
+        The cell between two neighbouring breakpoints is the unit of length on that axis
+        (footnote 1), so a contribution value is linear within each cell.
+
+        Args:
+            points: ``n`` sequences (1 <= n <= 16), each of at least 2 finite, strictly
+                increasing values. ``points[k]`` are the representative values of axis ``k``.
+
+        Returns:
+            A grid with ``len(points[0]) * ... * len(points[n-1])`` vertices;
+            ``grid.is_uniform`` is False.
+
+        Raises:
+            TypeError: ``points`` is not iterable, or an axis is not numeric.
+            ValueError: no axis or more than 16, an axis that is not 1-D, has fewer than 2
+                points, is not finite or not strictly increasing, or too many vertices.
+        """
+
+    @property
+    def ndim(self) -> int:
+        """Number of axes, ``n``."""
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Points per axis, a tuple of ``n`` ints; their product is ``len(grid) = N``."""
+
+    @property
+    def low(self) -> NDArray[np.float64]:
+        """The lower corner of the box (the first breakpoint of every axis), shape ``(n,)``."""
+
+    @property
+    def high(self) -> NDArray[np.float64]:
+        """The upper corner of the box (the last breakpoint of every axis), shape ``(n,)``."""
+
+    @property
+    def points(self) -> list[NDArray[np.float64]]:
+        """The breakpoints of each axis: a list of ``n`` 1-D float64 arrays (copies)."""
+
+    @property
+    def is_uniform(self) -> bool:
+        """Whether the grid is evenly spaced (built by ``Grid(low, high, num)``).
+
+        A grid from :meth:`from_points` is never ``uniform``, even if its points are evenly
+        spaced; both kinds with the same breakpoints compare equal.
+        """
+
+    @property
+    def vertices(self) -> NDArray[np.float64]:
+        """The representative vectors ``x^i`` (section 3.1), shape ``(N, n)``, row ``i`` is
+        vertex ``i`` (C order, last axis fastest)."""
+
+    def __len__(self) -> int:
+        """The number of vertices ``N`` (representative states or actions)."""
+
+    def weights(self, x: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """The sparse contribution vector of ``x``, eq. (2)-(3).
+
+        Only the ``2^n`` vertices of the hyper cube holding ``x`` have a non-zero
+        contribution ``w_i^x = prod_k l_i(x_k)`` (eq. 2), with ``l_i(x_k) = 1 - |x_k^i - x_k|``
+        in units of the cell width (eq. 3). The values are non-negative and sum to one
+        (eq. 4). Vertex indices come out increasing; on a cell boundary some values are 0.
+
+        Args:
+            x: one point, shape ``(n,)`` (a scalar if ``n == 1``), or a batch ``(B, n)``.
+                Values outside the box are clamped to it.
+
+        Returns:
+            ``(indices, values)``: int64 vertex indices and float64 contribution values, both
+            of shape ``(2^n,)`` for one point or ``(B, 2^n)`` for a batch.
+
+        Raises:
+            TypeError: ``x`` is not numeric.
+            ValueError: ``x`` has the wrong shape or a value that is not finite.
+        """
+
+    def dense_weights(self, x: ArrayLike) -> NDArray[np.float64]:
+        """The dense contribution vector ``w^x = (w_1^x, ..., w_N^x)`` of eq. (2).
+
+        The same values as :meth:`weights`, scattered into a vector over all ``N`` vertices
+        (zero outside the hyper cube holding ``x``; the sum is one, eq. 4).
+
+        Args:
+            x: one point ``(n,)`` (a scalar if ``n == 1``) or a batch ``(B, n)``.
+
+        Returns:
+            float64 array of shape ``(N,)`` for one point or ``(B, N)`` for a batch.
+
+        Raises:
+            TypeError: ``x`` is not numeric.
+            ValueError: ``x`` has the wrong shape or a value that is not finite.
+        """
+
+    @overload
+    def nearest(self, x: _Point) -> int:
+        """The index of the dominant vertex: the largest contribution value of eq. (2).
+
+        This is the vertex nearest to ``x`` on every axis (ties, exactly between two
+        vertices, go to the lower index). :class:`TabularQ` quantizes states and actions
+        with it, and :class:`UpdateTiming` watches its contribution value (section 3.3).
+
+        Args:
+            x: one point ``(n,)`` (a scalar if ``n == 1``) or a batch ``(B, n)``.
+
+        Returns:
+            An ``int`` for one point, an int64 array of shape ``(B,)`` for a batch.
+
+        Raises:
+            TypeError: ``x`` is not numeric.
+            ValueError: ``x`` has the wrong shape or a value that is not finite.
+        """
+    @overload
+    def nearest(self, x: _Batch) -> NDArray[np.int64]: ...
+    @overload
+    def nearest(self, x: ArrayLike) -> int | NDArray[np.int64]: ...
+
+    def __eq__(self, other: object, /) -> bool:
+        """Equal to another :class:`Grid` with the same breakpoints on every axis."""
+
+    def __hash__(self) -> int: ...
+
+@disjoint_base
+class QLearner:
+    """A Q-learner on grids of representative states and actions.
+
+    The common interface of :class:`ContinuousQ` (the paper's method) and :class:`TabularQ`
+    (standard Q-learning, its baseline); it cannot be instantiated itself (``TypeError``),
+    but ``isinstance(learner, QLearner)`` holds for both and ``QLearner.load`` reads either.
+
+    A learner holds the table ``Q_ij`` (``N`` representative states x ``M`` representative
+    actions, all zero at construction: step 1 of the algorithm), the learning rate
+    ``alpha``, the discount factor ``gamma`` and a seeded generator for exploration. It is
+    thread-safe: batch work runs with the interpreter released and other threads may read
+    the learner meanwhile. It pickles (table and generator state included), and
+    :meth:`save` / :meth:`load` write and read a ``.npz`` file that holds no pickled code.
+    """
+
+    @property
+    def state_grid(self) -> Grid:
+        """The grid of representative states (``n`` axes, ``N`` vertices)."""
+
+    @property
+    def action_grid(self) -> Grid:
+        """The grid of representative actions (``m`` axes, ``M`` vertices)."""
+
+    @property
+    def alpha(self) -> float:
+        """The learning rate ``alpha`` of eq. (1) and (9), in (0, 1].
+
+        Assignable; a value outside (0, 1] raises ``ValueError`` and leaves it unchanged.
+        """
+
+    @alpha.setter
+    def alpha(self, alpha: float) -> None: ...
+    @property
+    def gamma(self) -> float:
+        """The discount factor ``gamma`` of eq. (1) and (9), in [0, 1).
+
+        Assignable; a value outside [0, 1) raises ``ValueError`` and leaves it unchanged.
+        """
+
+    @gamma.setter
+    def gamma(self, gamma: float) -> None: ...
+    @property
+    def q(self) -> NDArray[np.float64]:
+        """The table ``Q_ij`` as an ``(N, M)`` float64 array (a copy).
+
+        Row ``i`` is representative state ``i`` (``state_grid.vertices[i]``), column ``j``
+        representative action ``j``. Assign an array of the same shape to replace the whole
+        table; a wrong shape or a non-finite value raises ``ValueError`` and leaves the table
+        unchanged, a non-numeric value raises ``TypeError``.
+        """
+
+    @q.setter
+    def q(self, value: ArrayLike) -> None: ...
+    @property
+    def rng_state(self) -> list[int]:
+        """The exploration generator's state: four unsigned 64-bit words (xoshiro256++).
+
+        Read it and assign it back to restore :meth:`random_action` exactly. Assigning
+        other than 4 words in [0, 2**64), or the all-zero state, raises ``ValueError``.
+        """
+
+    @rng_state.setter
+    def rng_state(self, s: Sequence[int]) -> None: ...
+    def greedy_indices(self) -> NDArray[np.int64]:
+        """The greedy policy on the representative states: ``argmax_j Q_ij`` for every ``i``.
+
+        The indices ``e(argmax_j Q_ij)`` of eq. (6) selects (ties go to the lowest ``j``);
+        useful to see when learning stops changing the policy.
+
+        Returns:
+            int64 array of shape ``(N,)`` with values in ``[0, M)``.
+        """
+
+    @overload
+    def q_value(self, x: _Point, u: _Point) -> float:
+        """The action value ``Q(x, u)`` of a continuous state and action.
+
+        :class:`ContinuousQ`: eq. (5), ``Q(x, u) = sum_i sum_j w_i^x w_j^u Q_ij``.
+        :class:`TabularQ`: ``Q(s, a)`` of the nearest state and action vertices.
+
+        Args:
+            x: state, ``(n,)`` (a scalar if ``n == 1``), or a batch ``(B, n)``.
+            u: action, ``(m,)`` (a scalar if ``m == 1``), or a batch ``(B, m)``; a batch if
+                and only if ``x`` is one, of the same length.
+
+        Returns:
+            A ``float`` for one pair, a float64 array of shape ``(B,)`` for a batch.
+
+        Raises:
+            TypeError: ``x`` or ``u`` is not numeric.
+            ValueError: a wrong shape, one batch and one single point, batches of different
+                lengths, or a value that is not finite.
+        """
+    @overload
+    def q_value(self, x: _Batch, u: _Batch) -> NDArray[np.float64]: ...
+    @overload
+    def q_value(self, x: ArrayLike, u: ArrayLike) -> float | NDArray[np.float64]: ...
+
+    @overload
+    def max_q(self, x: _Point) -> float:
+        """``max Q`` at ``x``, eq. (8): the value of acting greedily from ``x``.
+
+        :class:`ContinuousQ`: ``sum_i sum_j w_i^x w_j^{u*} Q_ij`` with the optimal action
+        contribution vector ``w^{x*}`` of eq. (6) (see :meth:`greedy_contribution`); this is
+        the bootstrap term of eq. (9). :class:`TabularQ`: ``max_j Q(s, j)`` at the nearest
+        state vertex ``s`` (eq. 1).
+
+        Args:
+            x: state, ``(n,)`` (a scalar if ``n == 1``), or a batch ``(B, n)``.
+
+        Returns:
+            A ``float`` for one state, a float64 array of shape ``(B,)`` for a batch.
+
+        Raises:
+            TypeError: ``x`` is not numeric.
+            ValueError: ``x`` has the wrong shape or a value that is not finite.
+        """
+    @overload
+    def max_q(self, x: _Batch) -> NDArray[np.float64]: ...
+    @overload
+    def max_q(self, x: ArrayLike) -> float | NDArray[np.float64]: ...
+
+    def greedy_contribution(self, x: ArrayLike) -> NDArray[np.float64]:
+        """The optimal action contribution vector ``w^{x*}`` of eq. (6).
+
+        :class:`ContinuousQ`: ``w^{x*} = sum_i w_i^x e(argmax_j Q_ij)``, the state
+        contributions moved onto each representative state's best action (ties go to the
+        lowest action index); it sums to one. :class:`TabularQ`: one-hot at the best action
+        of the nearest state vertex.
+
+        Args:
+            x: state, ``(n,)`` (a scalar if ``n == 1``), or a batch ``(B, n)``.
+
+        Returns:
+            float64 array of shape ``(M,)`` for one state or ``(B, M)`` for a batch.
+
+        Raises:
+            TypeError: ``x`` is not numeric.
+            ValueError: ``x`` has the wrong shape or a value that is not finite.
+        """
+
+    def greedy_action(self, x: ArrayLike) -> NDArray[np.float64]:
+        """The greedy continuous motor command ``u*`` of eq. (7).
+
+        :class:`ContinuousQ`: ``u* = sum_j w_j^{u*} u^j``, the representative actions mixed
+        by the optimal action contribution vector of eq. (6), so the command varies
+        continuously with ``x``. :class:`TabularQ`: the representative action of
+        ``argmax_j Q(s, j)`` at the nearest state vertex ``s``.
+
+        Args:
+            x: state, ``(n,)`` (a scalar if ``n == 1``), or a batch ``(B, n)``.
+
+        Returns:
+            float64 array of shape ``(m,)`` for one state or ``(B, m)`` for a batch (always
+            an array, also when ``m == 1``).
+
+        Raises:
+            TypeError: ``x`` is not numeric.
+            ValueError: ``x`` has the wrong shape or a value that is not finite.
+        """
+
+    def update(
+        self,
+        x: ArrayLike,
+        u: ArrayLike,
+        r: SupportsFloat,
+        x_next: ArrayLike,
+        terminal: _Flag = False,
+    ) -> float:
+        """Learns one transition ``(x, u, r, x_next)``.
+
+        :class:`ContinuousQ`, eq. (9): every ``Q_ij`` with ``w_i^x w_j^u > 0`` moves toward
+        the same target ``r + gamma max Q(x_next)`` (eq. 8, computed before the update),
+        ``Q_ij <- (1 - alpha w_i^x w_j^u) Q_ij + alpha w_i^x w_j^u target``.
+        :class:`TabularQ`, eq. (1), on the nearest state and action vertices. A terminal
+        transition bootstraps nothing: the target is ``r``.
+
+        Args:
+            x: the state, shape ``(n,)`` (a scalar if ``n == 1``).
+            u: the action taken, shape ``(m,)`` (a scalar if ``m == 1``).
+            r: the reward (a Python or numpy scalar).
+            x_next: the next state, shape ``(n,)``.
+            terminal: whether ``x_next`` ends the episode; a ``bool`` or numpy bool.
+
+        Returns:
+            The TD error ``target - Q(x, u)``, with ``Q(x, u)`` before the update.
+
+        Raises:
+            TypeError: an array argument is not numeric, ``r`` is not a real number, or
+                ``terminal`` is not a bool (``1`` and ``0`` are refused).
+            ValueError: a wrong shape, a batch (use :meth:`update_batch`), or a value that
+                is not finite. Nothing is learned then.
+        """
+
+    def update_batch(
+        self,
+        x: ArrayLike,
+        u: ArrayLike,
+        r: ArrayLike,
+        x_next: ArrayLike,
+        terminal: ArrayLike | None = None,
+    ) -> NDArray[np.float64]:
+        """Learns a batch of transitions, applied in order as by :meth:`update` (eq. 9 / 1).
+
+        Row ``b`` is learned after row ``b - 1``, so the result equals a loop over
+        :meth:`update`. Every row is checked before any is learned; the interpreter is
+        released meanwhile.
+
+        Args:
+            x: states, shape ``(B, n)`` (``(B,)`` also serves if ``n == 1``).
+            u: actions, shape ``(B, m)`` (``(B,)`` also serves if ``m == 1``).
+            r: rewards, shape ``(B,)``.
+            x_next: next states, shape ``(B, n)``.
+            terminal: ``(B,)`` booleans (or 0/1), or None for no terminal transition.
+
+        Returns:
+            The TD errors of the rows, float64 array of shape ``(B,)``.
+
+        Raises:
+            TypeError: an argument is not numeric.
+            ValueError: a wrong shape, different batch lengths, a ``terminal`` value other
+                than 0/1, or a value that is not finite. Nothing is learned then.
+        """
+
+    def fit(
+        self,
+        x: ArrayLike,
+        u: ArrayLike,
+        r: ArrayLike,
+        x_next: ArrayLike,
+        terminal: ArrayLike | None = None,
+        epochs: int = 1,
+        shuffle: SupportsIndex | None = None,
+    ) -> NDArray[np.float64]:
+        """Offline replay of a fixed data set: ``epochs`` sweeps of :meth:`update_batch`.
+
+        The paper gives one set of experiences to both methods; this replays it. Each sweep
+        goes through the rows in order, or, with ``shuffle=seed``, in a fresh permutation
+        drawn from a generator seeded with ``seed`` (not the learner's own generator, which
+        is left untouched).
+
+        Args:
+            x, u, r, x_next, terminal: the data set, shapes as in :meth:`update_batch`.
+            epochs: number of sweeps, >= 0 (0 learns nothing).
+            shuffle: None to sweep in order, or an int seed in [0, 2**64) for shuffled
+                sweeps. Note that ``shuffle=0`` is a seed and shuffles.
+
+        Returns:
+            Each sweep's mean absolute TD error, float64 array of shape ``(epochs,)``.
+
+        Raises:
+            TypeError: an argument is not numeric, or ``shuffle`` is a bool or not an int.
+            ValueError: as :meth:`update_batch`, ``shuffle`` outside [0, 2**64), or
+                ``epochs`` negative.
+        """
+
+    def random_action(self, size: int | None = None) -> NDArray[np.float64]:
+        """Uniform random actions in the action box, for exploration.
+
+        The paper explores with random actions. They come from the learner's own seeded
+        generator (see ``seed`` and :attr:`rng_state`), uniform over ``action_grid``'s box.
+
+        Args:
+            size: None for one action, or the number of actions to draw.
+
+        Returns:
+            float64 array of shape ``(m,)`` for ``size=None``, else ``(size, m)``.
+
+        Raises:
+            TypeError: ``size`` is not an int.
+            ValueError: ``size`` is negative.
+        """
+
+    def save(self, path: _Path) -> None:
+        """Writes the learner to ``path``, a numpy ``.npz`` archive (see ``cvq.load``).
+
+        The file holds the kind, ``alpha``, ``gamma``, the table, the generator state and
+        both grids, and is written exactly at ``path`` (no suffix is added). Nothing is
+        pickled.
+
+        Raises:
+            TypeError: ``path`` is not a str or path-like.
+            OSError: the file cannot be written.
+        """
+
+    @classmethod
+    def load(cls, path: _Path) -> Self:
+        """Reads a learner written by :meth:`save`.
+
+        ``ContinuousQ.load`` and ``TabularQ.load`` require the file to hold that class;
+        ``QLearner.load`` (like ``cvq.load``) returns whichever the file holds.
+
+        Raises:
+            TypeError: ``path`` is not a str or path-like.
+            FileNotFoundError: no file at ``path``.
+            ValueError: the file is not a readable cvq learner file, is damaged, or holds
+                the other class.
+        """
+
+
+@final
+class ContinuousQ(QLearner):
+    """Continuous valued Q-learning (Takahashi, Takeda and Asada, 1999), section 3.2.
+
+    States and actions are represented by contribution vectors over representative states
+    and actions (eq. 2-4, :class:`Grid`). The action value of any pair is
+    ``Q(x, u) = sum_ij w_i^x w_j^u Q_ij`` (eq. 5); the greedy action is the
+    contribution-weighted mix of each representative state's best representative action
+    (eq. 6-7); ``max Q`` is eq. (8); one transition moves every contributing ``Q_ij``
+    toward the same target (eq. 9). Use :class:`UpdateTiming` to decide when to learn
+    (section 3.3).
+
+    Example::
+
+        >>> import numpy as np, cvq
+        >>> states = cvq.Grid([0, 0], [256, 220], [9, 9])
+        >>> actions = cvq.Grid([-1, -1], [1, 1], [5, 5])
+        >>> q = cvq.ContinuousQ(states, actions, alpha=0.2, gamma=0.9, seed=0)
+        >>> x = np.array([[40.0, 30.0], [200.0, 100.0]])
+        >>> td = q.update_batch(x, q.random_action(2), np.array([1.0, 0.0]), x[::-1])
+        >>> q.greedy_action([40.0, 30.0]).shape
+        (2,)
+
+    Args:
+        state_grid: representative states, a :class:`Grid` with ``n`` axes.
+        action_grid: representative actions, a :class:`Grid` with ``m`` axes.
+        alpha: learning rate in (0, 1]; the paper uses 0.2.
+        gamma: discount factor in [0, 1); the paper uses 0.9.
+        seed: seed of the exploration generator (:meth:`random_action`), an int in
+            [0, 2**64); None draws one from the operating system. ``fit(shuffle=)`` has its
+            own seed.
+
+    Raises:
+        TypeError: a grid is not a :class:`Grid`, ``alpha``/``gamma`` are not real numbers,
+            or ``seed`` is a bool or not an int.
+        ValueError: ``alpha`` outside (0, 1], ``gamma`` outside [0, 1), ``seed`` outside
+            [0, 2**64), or a table of more than 2**34 entries.
+    """
+
+    def __new__(
+        cls,
+        state_grid: Grid,
+        action_grid: Grid,
+        alpha: float = 0.2,
+        gamma: float = 0.9,
+        seed: SupportsIndex | None = None,
+    ) -> Self: ...
+
+@final
+class TabularQ(QLearner):
+    """Standard one-step Q-learning (eq. 1) on the same grids, the paper's baseline.
+
+    A state or action is quantized to its nearest representative (:meth:`Grid.nearest`,
+    the vertex with the largest contribution value, ties to the lowest index); ``Q(x, u)``
+    is ``Q(s, a)`` of the nearest pair, the greedy action is the representative action of
+    ``argmax_j Q(s, j)`` and :meth:`update` applies eq. (1) to one entry. The interface,
+    arguments and errors are those of :class:`ContinuousQ`.
+
+    Args:
+        state_grid: representative states, a :class:`Grid` with ``n`` axes.
+        action_grid: representative actions, a :class:`Grid` with ``m`` axes.
+        alpha: learning rate in (0, 1].
+        gamma: discount factor in [0, 1).
+        seed: seed of the exploration generator, an int in [0, 2**64); None draws one from
+            the operating system.
+
+    Raises:
+        TypeError: as :class:`ContinuousQ`.
+        ValueError: as :class:`ContinuousQ`.
+    """
+
+    def __new__(
+        cls,
+        state_grid: Grid,
+        action_grid: Grid,
+        alpha: float = 0.2,
+        gamma: float = 0.9,
+        seed: SupportsIndex | None = None,
+    ) -> Self: ...
+
+@final
+class UpdateTiming:
+    """The paper's "time to update" (section 3.3): when to apply eq. (9).
+
+    One physical action often does not change the quantized state, and learning after every
+    camera frame would underestimate Q (the "state-action deviation problem"). Fed the state
+    at every frame, an ``UpdateTiming`` says when to learn: "the moment when the contribution
+    value of the representative state which has maximum value reaches the maximum, and the
+    moment when the situation doesn't change for a specific period".
+
+    :meth:`step` returns True (fires) when
+
+    * ``"peak"``: the contribution value of the dominant representative state (the vertex
+      with the largest contribution, :meth:`Grid.nearest`) has passed its maximum: it fell
+      more than ``hysteresis`` below its running maximum while the same vertex stayed
+      dominant. At most once per dominance period and, unless ``same_vertex=True``, only at a
+      vertex other than the one of the last update (the quantized state must have changed);
+    * ``"timeout"``: ``timeout`` frames passed without an update;
+    * ``"terminal"``: always, on a terminal frame (goal reached, ball lost).
+
+    After each firing the timing re-anchors at the current state. An experience is then (x
+    at the last update, the action held since, the reward, x now, terminal).
+
+    Example::
+
+        >>> timing = cvq.UpdateTiming(states, timeout=30)
+        >>> timing.reset(x0)
+        >>> for x, done in frames:
+        ...     if timing.step(x, terminal=done):
+        ...         learner.update(x_anchor, u, r, x, terminal=done)
+
+    Args:
+        state_grid: the representative states whose contribution values are watched.
+        timeout: frames without an update after which it fires anyway, >= 1.
+        hysteresis: how far (in contribution value, 0..1) the dominant contribution must fall
+            below its maximum to count as a peak; absorbs sensor noise. Finite and >= 0.
+        same_vertex: also count a peak at the vertex of the last update.
+
+    Raises:
+        TypeError: ``state_grid`` is not a :class:`Grid` or an argument has the wrong type.
+        ValueError: ``timeout`` < 1, or ``hysteresis`` negative or not finite.
+    """
+
+    def __new__(
+        cls,
+        state_grid: Grid,
+        timeout: int = 30,
+        hysteresis: float = 0.01,
+        same_vertex: bool = False,
+    ) -> Self: ...
+    def reset(self, x: ArrayLike) -> None:
+        """Starts an episode: ``x`` counts as the state at the last update (the anchor).
+
+        Calling :meth:`step` first also works: the first frame then acts as ``reset`` and
+        fires only if terminal.
+
+        Args:
+            x: the state, shape ``(n,)`` (a scalar if ``n == 1``).
+
+        Raises:
+            TypeError: ``x`` is not numeric.
+            ValueError: ``x`` has the wrong shape, is a batch, or is not finite.
+        """
+
+    def step(self, x: ArrayLike, terminal: _Flag = False) -> bool:
+        """Feeds one frame's state; True means "update now".
+
+        After True, :attr:`reason` says why and the timing re-anchors at ``x``.
+
+        Args:
+            x: the state, shape ``(n,)`` (a scalar if ``n == 1``).
+            terminal: whether this frame ends the episode (then it always fires).
+
+        Returns:
+            Whether to apply eq. (9) now, with ``x`` as the next state.
+
+        Raises:
+            TypeError: ``x`` is not numeric or ``terminal`` is not a bool.
+            ValueError: ``x`` has the wrong shape, is a batch, or is not finite.
+        """
+
+    @property
+    def reason(self) -> Literal["peak", "timeout", "terminal"] | None:
+        """Why the last :meth:`step` fired, or None if it did not (or after :meth:`reset`)."""
+
+    @property
+    def frames_since_update(self) -> int:
+        """Frames fed since the last update or reset (0 right after one)."""
+
+    @property
+    def dominant_vertex(self) -> int:
+        """The dominant representative state (vertex index) of the last frame fed."""
+
+    @property
+    def anchor_vertex(self) -> int:
+        """The dominant representative state (vertex index) at the last update or reset."""
+
+    @property
+    def timeout(self) -> int:
+        """Frames without an update after which :meth:`step` fires anyway."""
+
+    @property
+    def hysteresis(self) -> float:
+        """How far the dominant contribution value must fall below its maximum for a peak."""
+
+    @property
+    def same_vertex(self) -> bool:
+        """Whether a peak at the vertex of the last update counts."""
+
+    @property
+    def state_grid(self) -> Grid:
+        """The representative states whose contribution values are watched."""
+
+    def fire_times(self, trajectory: ArrayLike) -> NDArray[np.int64]:
+        """Offline segmentation of a trajectory: the frames at which :meth:`step` fires.
+
+        Uses a fresh timing with these settings (this one is not changed): row 0 is the
+        reset state, rows 1.. are stepped as non-terminal frames.
+
+        Args:
+            trajectory: states, shape ``(T, n)`` (``(T,)`` also serves if ``n == 1``).
+
+        Returns:
+            The indices ``t`` (in ``1 .. T-1``) of the frames that fire, int64, increasing.
+
+        Raises:
+            TypeError: ``trajectory`` is not numeric.
+            ValueError: ``trajectory`` has the wrong shape or a value that is not finite.
+        """

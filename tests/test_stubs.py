@@ -1,0 +1,77 @@
+"""The hand-written stub python/cvq/_core.pyi against the compiled module, as in pydantic-core.
+
+* ``mypy.stubtest cvq._core`` imports the built extension and checks that every class,
+  method, property and signature in the stub matches the runtime one (and that nothing
+  public is missing). No allowlist is needed; if one ever is, put it in
+  tests/stubtest_allowlist.txt with a comment on every entry, and it is passed along.
+* ``mypy --strict`` on the stub itself and on tests/typed_example.py, which uses the public
+  API the way a user would and pins the promised types with ``assert_type``.
+
+Both run in subprocesses started together, so the module costs one stubtest run (~7 s).
+The stub checks the installed build: after changing src/bindings.rs, rebuild
+(``pip install -e .``) before running this.
+"""
+from __future__ import annotations
+
+import runpy
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("mypy")
+
+ROOT = Path(__file__).resolve().parent.parent
+STUB = ROOT / "python" / "cvq" / "_core.pyi"
+EXAMPLE = ROOT / "tests" / "typed_example.py"
+ALLOWLIST = ROOT / "tests" / "stubtest_allowlist.txt"
+
+
+@pytest.fixture(scope="module")
+def checks(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory):
+    """Starts stubtest and mypy in parallel; each test waits for its own."""
+    stubtest = [sys.executable, "-m", "mypy.stubtest", "cvq._core"]
+    if ALLOWLIST.exists():
+        stubtest += ["--allowlist", str(ALLOWLIST)]
+    cache = request.config.cache.mkdir("mypy") if request.config.cache else tmp_path_factory.mktemp("mypy")
+    mypy = [
+        sys.executable, "-m", "mypy", "--strict", "--no-color-output",
+        # Report errors in the two files named here only, not in the rest of cvq.
+        "--follow-imports=silent", "--cache-dir", str(cache),
+        str(STUB), str(EXAMPLE),
+    ]
+    procs = {
+        # stubtest writes a .mypy_cache into its working directory: keep it out of the repo.
+        "stubtest": subprocess.Popen(stubtest, cwd=tmp_path_factory.mktemp("stubtest"),
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True),
+        "mypy": subprocess.Popen(mypy, cwd=ROOT,
+                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True),
+    }
+    yield procs
+    for p in procs.values():
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+def finish(proc: subprocess.Popen[str]) -> tuple[int, str]:
+    out, _ = proc.communicate(timeout=300)
+    return proc.returncode, out
+
+
+def test_stubtest_matches_the_built_module(checks) -> None:
+    rc, out = finish(checks["stubtest"])
+    assert rc == 0, f"stubtest found differences between _core.pyi and the build:\n{out}"
+
+
+def test_stub_and_typed_example_pass_mypy_strict(checks) -> None:
+    rc, out = finish(checks["mypy"])
+    assert rc == 0, f"mypy --strict:\n{out}"
+
+
+def test_typed_example_runs() -> None:
+    """The typed example is also a working program, so its types describe real behaviour."""
+    with pytest.raises(SystemExit) as ended:
+        runpy.run_path(str(EXAMPLE), run_name="__main__")
+    assert ended.value.code == 0
