@@ -10,6 +10,7 @@ an analytic step at least 5000 steps/s through gymnasium.make (wrappers included
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import gymnasium as gym
@@ -81,9 +82,14 @@ def main() -> None:
     env.close()
     rate = len(actions) / t_step
 
+    # the machine may be shared: a loaded box inflates the step (more work to be preempted
+    # in) more than the bare render, so show the load and the ratio of the fast tails too
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    p10 = np.quantile(step, 0.1) / np.quantile(bare, 0.1)
+    print(f"load average {load:.2f} on {os.cpu_count()} cores")
     print(f"bare getCameraImage 256x220      : {bare_ms:7.2f} ms   (median of {len(bare)})")
     print(f"rendered step (camera='render')  : {step_ms:7.2f} ms   ratio {step_ms / bare_ms:.3f}"
-          f"  (target <= 1.15)")
+          f"  (target <= 1.15; 10th percentiles {p10:.3f})")
     print(f"analytic step (camera='analytic'): {1e6 / rate:7.1f} us   {rate:,.0f} steps/s"
           f"  (target >= 5,000)")
     print(f"analytic incl. {n_reset} resets        : {len(actions) / t_all:,.0f} steps/s")

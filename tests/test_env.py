@@ -2,6 +2,10 @@
 from __future__ import annotations
 
 import math
+import os
+import shutil
+import subprocess
+import sys
 import warnings
 
 import gymnasium as gym
@@ -192,8 +196,9 @@ def test_check_env(observation: str, render_mode: str | None) -> None:
     env.close()
 
 
-def test_check_env_analytic() -> None:
-    env = make(camera="analytic")
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+def test_check_env_analytic(render_mode: str | None) -> None:
+    env = make(camera="analytic", render_mode=render_mode)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env)
@@ -229,7 +234,9 @@ def test_rendered_and_analytic_centroids_agree(analytic_env: BallChaseEnv) -> No
         env.reset(seed=int(rng.integers(1 << 30)))
         for _ in range(int(rng.integers(0, 12))):
             env.step(rng.uniform(-1, 1, 2).astype(np.float32))
-        env.place_ball(rng.uniform(0.4, 4.0), rng.uniform(-40, 40))
+        # log-uniform from touching the robot to 15 m (where the ball is a few pixels)
+        env.place_ball(math.exp(rng.uniform(math.log(0.3), math.log(15.0))),
+                       rng.uniform(-45, 45))
         ana = env.camera.project_ball(env.ball_in_robot_frame())
         if not ana.fully_in_view:
             continue
@@ -398,11 +405,22 @@ def test_async_vector_env() -> None:
         obs, rew, term, trunc, info = envs.step(np.tile(np.array([0.3, 0.4], np.float32), (2, 1)))
     assert obs.shape == (2, 2) and not np.array_equal(obs[0], obs[1])
     envs.close()
-    rendered = gym.vector.AsyncVectorEnv([lambda: gym.make(ENV_ID) for _ in range(2)])
-    obs, _ = rendered.reset(seed=5)
-    obs, *_ = rendered.step(np.zeros((2, 2), np.float32))
-    assert ((obs >= 0) & (obs <= [256, 220])).all()
+    # rendered, in workers that import everything afresh (no fork of this process's
+    # pybullet clients): the same seed gives the same observations in both workers and here
+    # ("cvq:" makes gymnasium import cvq, which registers the id, in the fresh worker)
+    rendered = gym.vector.AsyncVectorEnv([lambda: gym.make("cvq:" + ENV_ID) for _ in range(2)],
+                                         context="forkserver")
+    obs, _ = rendered.reset(seed=[5, 5])
+    for _ in range(3):
+        obs, *_ = rendered.step(np.full((2, 2), 0.5, np.float32))
     rendered.close()
+    assert ((obs >= 0) & (obs <= [256, 220])).all()
+    local = make()
+    ref, _ = local.reset(seed=5)
+    for _ in range(3):
+        ref = local.step(np.full(2, 0.5, np.float32))[0]
+    local.close()
+    assert obs[0].tobytes() == obs[1].tobytes() == ref.tobytes()
 
 
 def _rss_mb() -> float:
@@ -432,3 +450,112 @@ def test_rendering_does_not_grow_memory(render_env: BallChaseEnv) -> None:
         render_env.reset(seed=seed)
     grown = _rss_mb() - before
     assert grown < 2.0, f"RSS grew {grown:.1f} MB over 150 rendered resets"
+
+
+def test_robot_pushes_the_ball(analytic_env: BallChaseEnv) -> None:
+    env = analytic_env
+    env.reset(options={"ball_distance": 1.0, "ball_bearing": 0.0})
+    for _ in range(80):  # drive straight on, past the goal
+        info = env.step(np.ones(2, np.float32))[4]
+    # the robot has driven well past the ball's start, and the ball rides in front of it
+    assert info["robot_pose"][0] > 1.2
+    assert 0.2 < info["ball_position"][0] < 0.3 and abs(info["ball_position"][1]) < 0.05
+
+
+@pytest.mark.parametrize("kwargs, error, name", [
+    ({"goal_tolerance": "a"}, TypeError, "goal_tolerance"),
+    ({"goal_tolerance": 0.0}, ValueError, "goal_tolerance"),
+    ({"goal_tolerance": float("inf")}, ValueError, "goal_tolerance"),
+    ({"lost_penalty": float("nan")}, ValueError, "lost_penalty"),
+    ({"lost_penalty": None}, TypeError, "lost_penalty"),
+    ({"start_distance_range": 3.0}, TypeError, "start_distance_range"),
+    ({"start_distance_range": (1.0, 2.0, 3.0)}, ValueError, "start_distance_range"),
+    ({"start_distance_range": (3.0, 0.8)}, ValueError, "start_distance_range"),
+    ({"start_distance_range": (0.1, 2.0)}, ValueError, "start_distance_range"),
+    ({"start_distance_range": (0.8, float("nan"))}, ValueError, "start_distance_range"),
+    ({"start_bearing_range": -5.0}, ValueError, "start_bearing_range"),
+    ({"camera": "pinhole"}, ValueError, "camera"),
+    ({"observation": "pixels"}, ValueError, "observation"),
+    ({"render_mode": "rgb"}, ValueError, "render_mode"),
+])
+def test_constructor_arguments_validated(kwargs: dict, error: type, name: str) -> None:
+    with pytest.raises(error, match=name.replace("[", r"\[")):
+        BallChaseEnv(**kwargs)
+
+
+def test_call_arguments_validated(analytic_env: BallChaseEnv) -> None:
+    env = analytic_env
+    env.reset(seed=0)
+    bad_resets = [
+        ([1, 2], TypeError, "options"),
+        ({"ball_distance": float("nan")}, ValueError, "ball_distance"),
+        ({"ball_distance": "far"}, TypeError, "ball_distance"),
+        ({"ball_bearing": float("inf")}, ValueError, "ball_bearing"),
+        ({"ball_distance": 0.2}, ValueError, "ball_distance"),
+    ]
+    for options, error, name in bad_resets:
+        with pytest.raises(error, match=name):
+            env.reset(options=options)
+    env.reset(seed=0)
+    for action, error in [(None, TypeError), ("ab", TypeError), (np.array([1j, 0]), TypeError),
+                          (0.5, ValueError), ([0.1, 0.2, 0.3], ValueError),
+                          ([np.nan, 0.0], ValueError)]:
+        with pytest.raises(error, match="action"):
+            env.step(action)
+    with pytest.raises(TypeError, match="distance"):
+        env.place_ball("far", 0.0)
+    with pytest.raises(ValueError, match="bearing"):
+        env.place_ball(1.0, float("nan"))
+    with pytest.raises(TypeError, match="velocity_xy"):
+        env.push_ball(None)
+    with pytest.raises(ValueError, match="velocity_xy"):
+        env.push_ball((1e300, 0.0))  # would break the simulation
+    # the env is still usable after all of that
+    assert env.step(np.zeros(2, np.float32))[4]["ball_visible"]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="X11 check is Linux only")
+def test_human_without_display_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    # pybullet's GUI would print "cannot connect to X server" and exit the interpreter
+    monkeypatch.delenv("DISPLAY", raising=False)
+    with pytest.raises(RuntimeError, match="DISPLAY"):
+        BallChaseEnv(render_mode="human")
+
+
+_HUMAN_SCRIPT = """
+import warnings
+import gymnasium as gym, numpy as np, cvq
+from gymnasium.utils.env_checker import check_env
+env = gym.make("cvq/BallChase-v0", render_mode="human").unwrapped
+# with a spec, check_env also makes the other render modes (a second "human" env while this
+# one holds the GUI) and closes an env twice
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    check_env(env)
+bad = [str(w.message) for w in caught if "holds the pybullet GUI" not in str(w.message)]
+assert not bad, bad
+obs = env.reset(seed=4)[0]
+for _ in range(5):
+    obs = env.step(np.array([0.4, 0.6], np.float32))[0]
+assert env.render() is None
+env.close()
+env.close()
+ref = gym.make("cvq/BallChase-v0")
+ref.reset(seed=4)
+for _ in range(5):
+    r = ref.step(np.array([0.4, 0.6], np.float32))[0]
+assert r.tobytes() == obs.tobytes(), (r, obs)  # the GUI does not change the physics
+print("HUMAN OK")
+"""
+
+
+def test_human_mode_under_a_display() -> None:
+    """check_env in "human" mode (pybullet GUI), in a subprocess: needs an X display, or
+    xvfb-run to make one. About 10 s (the GUI's start-up and software OpenGL)."""
+    cmd = [sys.executable, "-c", _HUMAN_SCRIPT]
+    if not os.environ.get("DISPLAY"):
+        if shutil.which("xvfb-run") is None:
+            pytest.skip("no X display and no xvfb-run")
+        cmd = ["xvfb-run", "-a", "-s", "-screen 0 640x480x24"] + cmd
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
+    assert "HUMAN OK" in out.stdout, out.stdout[-2000:] + out.stderr[-3000:]

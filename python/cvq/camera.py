@@ -136,7 +136,7 @@ class CameraModel:
         Y = -st * dx - ct * dz
         Z = ct * dx - st * dz
         r = self.ball_radius
-        if Z - r > self.far:
+        if not Z - r <= self.far:  # beyond the far plane, or NaN (a broken simulation)
             return _INVISIBLE
         k = X * X + Y * Y + Z * Z - r * r
         if k <= 0.0:

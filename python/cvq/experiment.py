@@ -17,7 +17,8 @@
 5. **Figures** 5-9 and ``metrics.json``.
 
 Evaluation protocol (fixed before looking at results): each evaluation run lasts
-``eval_frames`` frames (default 300 = 10 s, the span of the paper's figure 7), acting greedily
+``eval_frames`` frames (default: the env's registered time limit, 400 frames = 13.3 s; the
+paper's figure 7 spans 250), acting greedily
 every frame. Reaching the goal does not stop the run (a step response shows settling: overshoot
 and oscillation around the goal count); losing the ball does. Metrics per method:
 
@@ -95,8 +96,8 @@ class Args:
     """offline replay: shuffle each sweep (seeded) instead of the recorded order"""
     goal_tolerance: Optional[float] = None
     """goal tolerance (px) of the env; None keeps the env's default"""
-    eval_frames: int = 300
-    """length of every evaluation run in frames (300 = 10 s; paper figure 7 spans 250 frames)"""
+    eval_frames: Optional[int] = None
+    """length of every evaluation run in frames; None = the env's time limit (max_episode_steps, 400 = 13.3 s)"""
     step_distance: float = 3.0
     """step response: ball distance from the robot (m) (paper: 3 m)"""
     step_bearing: float = 10.0
@@ -384,6 +385,8 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
     data = collect(env, args.collect_frames, seed=args.seed, state_grid=probe.state_grid,
                    timeout=args.timeout, hysteresis=args.hysteresis, progress=args.progress)
     goal_tol = goal_tolerance_of(env)
+    if args.eval_frames is None:
+        args = replace(args, eval_frames=int(env.spec.max_episode_steps))
     max_bearing = widest_bearing(env, args.step_distance, seed=args.seed)
     env_fps = float(env.metadata.get("render_fps", 30))
     data.meta.update({"camera": args.collect_camera, "goal_tolerance": goal_tol})

@@ -3,7 +3,11 @@ from __future__ import annotations
 
 import functools
 import math
+import os
+import sys
 import time
+import weakref
+from collections.abc import Mapping
 from importlib import resources
 from typing import Any, SupportsFloat
 
@@ -35,6 +39,23 @@ _ASSETS = resources.files("cvq.envs") / "assets"
 _CAMERA_MODES = ("render", "analytic")
 _OBSERVATIONS = ("centroid", "image", "both")
 
+# pybullet allows one GUI connection per process: the env that holds it, if any
+_gui_owner: weakref.ref[BallChaseEnv] | None = None
+
+
+def _real(name: str, value: Any) -> float:
+    """``value`` as a finite float, or a TypeError / ValueError that names ``name``."""
+    if isinstance(value, (str, bytes, bool, np.bool_, complex, np.complexfloating)):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} "
+                        f"{value!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v}")
+    return v
+
 
 class BallChaseEnv(gym.Env):
     """
@@ -53,9 +74,10 @@ class BallChaseEnv(gym.Env):
     straight above the robot's centre at 0.327 m, the height at which the optical axis meets
     the centre of a ball (radius 0.11 m) 0.5 m ahead. Focal lengths are 182.8 px
     (horizontal) and 190.5 px (vertical), principal point (128, 110). A ball straight ahead
-    is fully in view from 0.3 m (touching the robot; centroid y = 156 px) out to 20 m (the
-    far clipping plane; y = 30 px); at 3 m its centroid is at y = 43 px, its area 175 px,
-    and it stays fully in view up to bearings of +-30 degrees.
+    is fully in view from 0.3 m (the closest placement allowed; centroid y = 156 px) out
+    to 20 m (the far clipping plane; y = 30 px); pushed along by the robot it sits 0.24 m
+    ahead, cut by the bottom edge (y = 169 px, still visible); at 3 m its centroid is at
+    y = 43 px, its area 175 px, and it stays fully in view up to bearings of +-30 degrees.
 
     Dynamics: a camera frame every 1/30 s with 4 physics sub-steps of 1/120 s in between
     (one render per frame). Each wheel (radius 0.05 m, track 0.30 m) is driven by a DC motor
@@ -140,15 +162,22 @@ class BallChaseEnv(gym.Env):
     * `goal_tolerance`: goal radius in pixels (default 10, about +-7 cm in distance and
       +-3.5 degrees in bearing at 0.5 m).
     * `lost_penalty`: subtracted from the reward when the ball is lost (default 0).
-    * `start_distance_range`, `start_bearing_range`: the random start, (0.8, 3.0) m and
-      +-35 degrees.
+    * `start_distance_range`, `start_bearing_range`: the random start, (0.8, 3.0) m
+      (low at least 0.3 m, low <= high) and +-35 degrees (in [0, 180]).
     * `render_mode`: `"rgb_array"` (a 320 x 240 view from behind the robot with the camera
-      image inset top right) or `"human"` (pybullet GUI, paced at `render_fps` = 30).
+      image inset top right) or `"human"` (pybullet GUI, paced at `render_fps` = 30). The
+      GUI needs an X display: without `DISPLAY` (on Linux) `"human"` raises `RuntimeError`
+      instead of letting pybullet exit the process; run under `xvfb-run` on a headless
+      machine. pybullet allows one GUI per process, so a second `"human"` env opened while
+      the first is alive warns and runs without a window (its observations are the same).
+
+    A wrong argument, option or action raises `TypeError` (not a number) or `ValueError`
+    (out of range, NaN, infinite) naming it.
 
     During an episode, `env.unwrapped.place_ball(distance, bearing)` moves the ball (at
     rest) relative to the robot, `env.unwrapped.push_ball((vx, vy))` sets its velocity
-    (robot frame, m/s, rolling), and `env.unwrapped.camera_image()` returns the robot's
-    camera image.
+    (robot frame, m/s, rolling; at most 30 m/s), and `env.unwrapped.camera_image()` returns
+    the robot's camera image.
 
     ## Version History
 
@@ -166,6 +195,7 @@ class BallChaseEnv(gym.Env):
     COULOMB_TORQUE = 0.01  # N m of gearbox friction
     GOAL = (128.0, 110.0)
     MIN_BALL_DISTANCE = 0.3  # closer and the ball would overlap the robot's body
+    MAX_PUSH_SPEED = 30.0  # m/s, a hard kick; far beyond it the physics breaks down
 
     def __init__(
         self,
@@ -184,15 +214,34 @@ class BallChaseEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
-        if not goal_tolerance > 0:
-            raise ValueError("goal_tolerance must be positive")
+        tol = _real("goal_tolerance", goal_tolerance)
+        if not tol > 0:
+            raise ValueError(f"goal_tolerance must be positive, got {tol}")
+        penalty = _real("lost_penalty", lost_penalty)
+        if isinstance(start_distance_range, (str, bytes)) or not hasattr(start_distance_range,
+                                                                        "__len__"):
+            raise TypeError(f"start_distance_range must be a pair (low, high) of distances in "
+                            f"metres, got {start_distance_range!r}")
+        if len(start_distance_range) != 2:
+            raise ValueError(f"start_distance_range must be a pair (low, high), got "
+                             f"{len(start_distance_range)} values")
+        lo = _real("start_distance_range[0]", start_distance_range[0])
+        hi = _real("start_distance_range[1]", start_distance_range[1])
+        if not self.MIN_BALL_DISTANCE <= lo <= hi:
+            raise ValueError(f"start_distance_range must satisfy {self.MIN_BALL_DISTANCE} <= "
+                             f"low <= high (metres; closer the ball overlaps the robot), "
+                             f"got ({lo}, {hi})")
+        bearing_range = _real("start_bearing_range", start_bearing_range)
+        if not 0.0 <= bearing_range <= 180.0:
+            raise ValueError(f"start_bearing_range must be in [0, 180] degrees, got "
+                             f"{bearing_range}")
         self.render_mode = render_mode
         self.camera_mode = camera
         self.observation_mode = observation
-        self.goal_tolerance = float(goal_tolerance)
-        self.lost_penalty = float(lost_penalty)
-        self.start_distance_range = (float(start_distance_range[0]), float(start_distance_range[1]))
-        self.start_bearing_range = float(start_bearing_range)
+        self.goal_tolerance = tol
+        self.lost_penalty = penalty
+        self.start_distance_range = (lo, hi)
+        self.start_bearing_range = bearing_range
         self.camera = CameraModel()
         cam = self.camera
 
@@ -219,12 +268,30 @@ class BallChaseEnv(gym.Env):
         self._last_render_time = 0.0
 
     # ------------------------------------------------------------------ scene
+    def _connect(self) -> BulletClient:
+        """A DIRECT client, or the GUI for ``render_mode="human"`` when it can be had."""
+        global _gui_owner
+        if self.render_mode != "human":
+            return BulletClient(connection_mode=pybullet.DIRECT)
+        if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
+            # pybullet's GUI would print "cannot connect to X server" and exit the process
+            raise RuntimeError("render_mode='human' opens the pybullet GUI, which needs an X "
+                               "display, and DISPLAY is not set; use render_mode='rgb_array' "
+                               "or run under xvfb-run")
+        owner = _gui_owner() if _gui_owner is not None else None
+        if owner is not None and owner._p is not None:
+            gym.logger.warn("another BallChaseEnv in this process holds the pybullet GUI "
+                            "(pybullet allows one per process); this render_mode='human' env "
+                            "runs without a window")
+            return BulletClient(connection_mode=pybullet.DIRECT)
+        p = BulletClient(connection_mode=pybullet.GUI)
+        _gui_owner = weakref.ref(self)
+        p.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
+        return p
+
     def _build_scene(self) -> None:
-        p = BulletClient(connection_mode=pybullet.GUI if self.render_mode == "human"
-                         else pybullet.DIRECT)
+        p = self._connect()
         self._p = p
-        if self.render_mode == "human":
-            p.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0)
         # settle the robot with single sub-steps; frames use SUBSTEPS internal steps
         p.setPhysicsEngineParameter(fixedTimeStep=self.FRAME_DT / self.SUBSTEPS, numSubSteps=0,
                                     numSolverIterations=self.SOLVER_ITERATIONS,
@@ -274,12 +341,24 @@ class BallChaseEnv(gym.Env):
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         super().reset(seed=seed)
         p = self._require_client()
-        options = dict(options or {})
+        if options is None:
+            options = {}
+        elif not isinstance(options, Mapping):
+            raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
         unknown = set(options) - {"ball_distance", "ball_bearing"}
         if unknown:
-            raise ValueError(f"unknown reset options {sorted(unknown)}")
-        distance, bearing = self._sample_start(options.get("ball_distance"),
-                                               options.get("ball_bearing"))
+            raise ValueError(f"unknown reset options {sorted(unknown)}; known: "
+                             f"'ball_distance', 'ball_bearing'")
+        distance = options.get("ball_distance")
+        bearing = options.get("ball_bearing")
+        if distance is not None:
+            distance = _real("options['ball_distance']", distance)
+            if distance < self.MIN_BALL_DISTANCE:
+                raise ValueError(f"options['ball_distance'] must be at least "
+                                 f"{self.MIN_BALL_DISTANCE} m (the robot's body), got {distance}")
+        if bearing is not None:
+            bearing = _real("options['ball_bearing']", bearing)
+        distance, bearing = self._sample_start(distance, bearing)
         p.restoreState(self._state_id)
         self._last_centroid = (0.0, 0.0)
         self.place_ball(distance, bearing)
@@ -289,7 +368,15 @@ class BallChaseEnv(gym.Env):
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
-        a = np.asarray(action, dtype=np.float64)
+        if action is None:
+            raise TypeError("action must be two numbers (left, right wheel torque), got None")
+        if isinstance(action, np.ndarray) and action.dtype.kind == "c":
+            raise TypeError(f"action must be real, got a {action.dtype} array")
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise TypeError(f"action must be two numbers (left, right wheel torque), got "
+                            f"{action!r}") from None
         if a.shape != (2,):
             a = a.reshape(-1)
             if a.shape != (2,):
@@ -353,6 +440,9 @@ class BallChaseEnv(gym.Env):
         return frame
 
     def close(self) -> None:
+        global _gui_owner
+        if _gui_owner is not None and _gui_owner() is self:
+            _gui_owner = None
         if self._p is not None:
             try:
                 self._p.disconnect()
@@ -364,12 +454,10 @@ class BallChaseEnv(gym.Env):
     def place_ball(self, distance: float, bearing: float) -> None:
         """Put the ball at rest ``distance`` m from the robot's centre, ``bearing`` degrees
         to its left (negative: right)."""
-        distance = float(distance)
-        bearing = float(bearing)
-        if not (math.isfinite(distance) and math.isfinite(bearing)):
-            raise ValueError("ball distance and bearing must be finite")
+        distance = _real("distance", distance)
+        bearing = _real("bearing", bearing)
         if distance < self.MIN_BALL_DISTANCE:
-            raise ValueError(f"ball_distance must be at least {self.MIN_BALL_DISTANCE} m "
+            raise ValueError(f"distance must be at least {self.MIN_BALL_DISTANCE} m "
                              f"(the robot's body), got {distance}")
         p = self._require_client()
         pos, orn = p.getBasePositionAndOrientation(self._robot)
@@ -383,10 +471,19 @@ class BallChaseEnv(gym.Env):
 
     def push_ball(self, velocity_xy: Any) -> None:
         """Set the ball rolling with velocity ``(vx, vy)`` m/s in the robot frame
-        (x forward, y left)."""
-        v = np.asarray(velocity_xy, dtype=np.float64).reshape(-1)
+        (x forward, y left), at most ``MAX_PUSH_SPEED`` m/s."""
+        if velocity_xy is None or isinstance(velocity_xy, (str, bytes)):
+            raise TypeError(f"velocity_xy must be two numbers (vx, vy), got {velocity_xy!r}")
+        try:
+            v = np.asarray(velocity_xy, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise TypeError(f"velocity_xy must be two numbers (vx, vy), got "
+                            f"{velocity_xy!r}") from None
         if v.shape != (2,) or not np.isfinite(v).all():
             raise ValueError(f"velocity_xy must be two finite numbers, got {velocity_xy!r}")
+        if math.hypot(v[0], v[1]) > self.MAX_PUSH_SPEED:
+            raise ValueError(f"velocity_xy must be at most {self.MAX_PUSH_SPEED} m/s, got "
+                             f"{math.hypot(v[0], v[1]):.3g} m/s")
         p = self._require_client()
         _, orn = p.getBasePositionAndOrientation(self._robot)
         yaw = p.getEulerFromQuaternion(orn)[2]
@@ -440,6 +537,10 @@ class BallChaseEnv(gym.Env):
             if img.fully_in_view and math.dist(img.centroid, self.GOAL) > 2 * self.goal_tolerance:
                 return d, b
         # a fixed option that keeps the ball out of view: honour it anyway
+        if distance is None and bearing is None:
+            gym.logger.warn(f"no ball position in start_distance_range {self.start_distance_range}"
+                            f" and start_bearing_range {br} is fully in view; the episode "
+                            f"starts with the ball at {d:.2f} m, {b:.1f} deg")
         return d, b
 
     def _poses(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
