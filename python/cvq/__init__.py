@@ -3,11 +3,23 @@
 The learners live in a Rust core (``cvq._core``): ``Grid`` (representative states and
 actions, contribution values, eq. 2-4), ``ContinuousQ`` (the paper's method, eq. 5-9),
 ``TabularQ`` (standard Q-learning, eq. 1) and ``UpdateTiming`` (the time to update, sec. 3.3).
-Importing cvq registers the gymnasium environment ``cvq/BallChase-v0``.
+``Agent`` drives either learner on any gymnasium task with Box spaces. Importing cvq
+registers the gymnasium environment ``cvq/BallChase-v0``.
 """
 from cvq._core import ContinuousQ, Grid, QLearner, TabularQ, UpdateTiming, __version__
 from cvq._persist import load
+from cvq.agent import Agent
+from cvq.envs import register_envs
 
-__all__ = ["ContinuousQ", "Grid", "QLearner", "TabularQ", "UpdateTiming", "load", "__version__"]
+register_envs()
 
-from cvq.envs import register_envs; register_envs()
+__all__ = [
+    "Agent",
+    "ContinuousQ",
+    "Grid",
+    "QLearner",
+    "TabularQ",
+    "UpdateTiming",
+    "load",
+    "__version__",
+]

@@ -34,7 +34,7 @@ import os
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import Any, Dict, Optional, Sequence, Union
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -49,14 +49,12 @@ AGENT_VERSION = 1
 _METHODS = ("cvq", "tabular")
 
 
-def _bounds(space, low, high, what: str):
+def _bounds(space: Any, low: Any, high: Any, what: str) -> Tuple[np.ndarray, np.ndarray]:
     """Bounds of a gymnasium Box (or explicit low/high) as flat float64 arrays."""
-    try:
-        from gymnasium import spaces
-    except ImportError:  # pragma: no cover - gymnasium is a dependency
-        spaces = None
+    from gymnasium import spaces
+
     if low is None or high is None:
-        if spaces is not None and not isinstance(space, spaces.Box):
+        if not isinstance(space, spaces.Box):
             raise ValueError(
                 f"{what}: cvq.Agent needs a gymnasium Box space (continuous values), got "
                 f"{type(space).__name__}: {space!r}. Wrap the environment (e.g. "
@@ -64,13 +62,14 @@ def _bounds(space, low, high, what: str):
         if len(space.shape) != 1:
             raise ValueError(f"{what}: cvq.Agent needs a flat (1-D) Box space, got shape "
                              f"{space.shape}; flatten it first (gymnasium.wrappers.FlattenObservation).")
-    space_low = None if space is None else np.asarray(space.low, dtype=np.float64).reshape(-1)
-    space_high = None if space is None else np.asarray(space.high, dtype=np.float64).reshape(-1)
-    lo = space_low if low is None else np.asarray(low, dtype=np.float64).reshape(-1)
-    hi = space_high if high is None else np.asarray(high, dtype=np.float64).reshape(-1)
-    if space_low is not None:
-        lo = np.broadcast_to(lo, space_low.shape).astype(np.float64)
-        hi = np.broadcast_to(hi, space_low.shape).astype(np.float64)
+    lo: np.ndarray = np.asarray(space.low if low is None else low, dtype=np.float64).reshape(-1)
+    hi: np.ndarray = np.asarray(space.high if high is None else high, dtype=np.float64).reshape(-1)
+    if space is not None:
+        n = int(np.prod(space.shape))
+        lo = np.broadcast_to(lo, (n,)).astype(np.float64)
+        hi = np.broadcast_to(hi, (n,)).astype(np.float64)
+    if lo.shape != hi.shape:
+        raise ValueError(f"{what}: low and high need the same length, got {lo.shape} and {hi.shape}")
     bad = ~(np.isfinite(lo) & np.isfinite(hi))
     if bad.any():
         axes = np.flatnonzero(bad).tolist()
@@ -83,7 +82,7 @@ def _bounds(space, low, high, what: str):
     return lo, hi
 
 
-def _nums(num, ndim: int, what: str):
+def _nums(num: Any, ndim: int, what: str) -> List[int]:
     arr = np.asarray(num).reshape(-1)
     if arr.size == 1:
         arr = np.repeat(arr, ndim)
@@ -210,8 +209,9 @@ class Agent:
         again: the action is held until the next update time. Without :meth:`observe` calls
         (pure evaluation) a fresh action is chosen on every call.
         """
-        if self._segmenter.holding and self.timing:
-            a = self._segmenter.held_action
+        held = self._segmenter.held_action if self.timing else None
+        if held is not None:
+            a = held
         else:
             eps = float(explore)
             if not 0.0 <= eps <= 1.0:
@@ -280,7 +280,7 @@ class Agent:
         converged = False
         bar = None
         if progress:
-            from tqdm.auto import tqdm
+            from tqdm.auto import tqdm  # type: ignore[import-untyped]
             bar = tqdm(total=max_sweeps, desc=f"fit {self.method}", unit="sweep", leave=False)
         try:
             for sweep in range(max_sweeps):

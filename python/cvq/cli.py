@@ -37,6 +37,11 @@ def _positive(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``cvq`` argument parser (subcommand ``reproduce``)."""
+    return _build()[0]
+
+
+def _build() -> "tuple[argparse.ArgumentParser, argparse.ArgumentParser]":
     p = _Parser(prog="cvq", description="Continuous Valued Q-learning (Takahashi, Takeda and Asada 1999).")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     r = sub.add_parser("reproduce", help="run the paper's section-4 ball-chasing experiment",
@@ -51,7 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--workers", type=_positive, default=None, metavar="K",
                    help="processes for the batch evaluation (default: 2)")
     r.add_argument("--no-progress", action="store_true", help="no progress bars")
-    return p
+    return p, r
 
 
 def _check_out(parser: argparse.ArgumentParser, out: str) -> Path:
@@ -68,13 +73,12 @@ def _check_out(parser: argparse.ArgumentParser, out: str) -> Path:
 
 
 def main(argv: Optional[List[str]] = None) -> int:
-    parser = build_parser()
+    parser, sub = _build()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
     if args.command == "reproduce":
-        sub = parser._subparsers._group_actions[0].choices["reproduce"]  # type: ignore[union-attr]
         out = _check_out(sub, args.out)
         from cvq.experiment import Args, run
 
@@ -88,6 +92,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         except KeyboardInterrupt:
             print("cvq: interrupted", file=sys.stderr)
             return 130
+        except OSError as e:  # e.g. the disk filled up or the folder vanished mid-run
+            print(f"cvq reproduce: error: {e}", file=sys.stderr)
+            return 1
         print(f"\nwrote figures, metrics.json and dataset.npz to {out.resolve()} "
               f"({time.perf_counter() - t0:.0f} s)")
         return 0

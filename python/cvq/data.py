@@ -92,7 +92,8 @@ class Segmenter:
             self.last_reason = self.timing.reason
         if not fire:
             return None
-        exp = (self._x0, self._u, self._r, next_obs.copy(), bool(terminated))
+        assert self._x0 is not None and self._u is not None
+        exp: Experience = (self._x0, self._u, self._r, next_obs.copy(), bool(terminated))
         if end:
             self.reset()
         else:
@@ -232,14 +233,12 @@ def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: bool = 
     obs, info = env.reset(seed=seed, options=reset_options)
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # type: ignore[import-untyped]
         bar = tqdm(total=frames, desc=desc, unit="frame", mininterval=0.5, leave=False)
     try:
         for t in range(frames):
-            if seg.holding:
-                action = seg.held_action
-            else:
-                action = rng.uniform(low, high)
+            held = seg.held_action
+            action = held if held is not None else rng.uniform(low, high)
             next_obs, reward, terminated, truncated, info = env.step(action.astype(np.float32))
             exp = seg.step(obs, action, reward, next_obs, terminated, truncated)
             if exp is not None:
@@ -258,9 +257,8 @@ def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: bool = 
                 obs, info = env.reset(options=reset_options)
             else:
                 obs = next_obs
-            if bar is not None and (t % 256 == 0 or t == frames - 1):
-                bar.n = t + 1
-                bar.refresh()
+            if bar is not None and ((t + 1) % 256 == 0 or t == frames - 1):
+                bar.update(t + 1 - bar.n)  # rate-limited by tqdm's mininterval
     finally:
         if bar is not None:
             bar.close()

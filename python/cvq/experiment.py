@@ -124,7 +124,7 @@ class Args:
     @classmethod
     def quick(cls, **kw) -> "Args":
         """Small settings for tests and the notebook (< 2 min on 2 cores)."""
-        base = dict(collect_frames=120_000, batch_starts=50, batch_camera="analytic")
+        base: Dict[str, Any] = dict(collect_frames=120_000, batch_starts=50, batch_camera="analytic")
         base.update(kw)
         return cls(**base)
 
@@ -152,8 +152,9 @@ def goal_tolerance_of(env) -> float:
 
 
 def widest_bearing(env, distance: float, seed: int = 0) -> float:
-    """Largest bearing (degrees) at which a ball ``distance`` m away is still fully in view,
-    found by bisection on the env's own reset (works for any camera geometry)."""
+    """Largest bearing (degrees) at which a ball ``distance`` m away is still (at least partly)
+    in view, found by bisection on the env's own reset (works for any camera geometry). The batch
+    uses ``bearing_fraction`` (0.8) of it, where the ball is fully in view."""
     base = env.unwrapped
 
     def visible(b: float) -> bool:
@@ -227,7 +228,7 @@ def run_policy(env, agent: Agent, *, seed: int, distance: float, bearing: float,
     first_goal: Optional[int] = None
     lost_at: Optional[int] = None
     images: Dict[int, Dict[str, np.ndarray]] = {}
-    capture = set(int(c) for c in capture)
+    wanted = set(int(c) for c in capture)
 
     def grab(t: int) -> None:
         shot = {"camera": np.asarray(base.camera_image())}
@@ -235,7 +236,7 @@ def run_policy(env, agent: Agent, *, seed: int, distance: float, bearing: float,
             shot["third"] = np.asarray(base.render())
         images[t] = shot
 
-    if 0 in capture:
+    if 0 in wanted:
         grab(0)
     for t in range(1, frames + 1):
         if push is not None and t == push[0]:
@@ -251,7 +252,7 @@ def run_policy(env, agent: Agent, *, seed: int, distance: float, bearing: float,
         err = float(np.hypot(*(cents[-1] - GOAL)))
         if first_goal is None and (info.get("goal_reached", False) or err <= goal_tolerance):
             first_goal = t
-        if t in capture:
+        if t in wanted:
             grab(t)
     c = np.array(cents)
     u = np.array(acts) if acts else np.zeros((0, 2))
@@ -269,7 +270,9 @@ def run_stats(res: Dict[str, Any], frames: int, fps: float = 30.0) -> Dict[str, 
     success = res["first_goal"] is not None and (not lost or res["first_goal"] < res["lost_at"])
     err = res["error"]
     tail = err[-int(fps):] if not lost else None
+    rest = res["centroid"][-int(fps):].mean(axis=0).tolist() if not lost else None
     return {"seed": res["seed"], "bearing": res["bearing"], "success": bool(success),
+            "final_centroid_px": rest,
             "time_to_goal_s": (res["first_goal"] / fps) if success else None,
             "ball_lost": bool(lost), "lost_at_s": (res["lost_at"] / fps) if lost else None,
             "final_error_px": float(np.mean(tail)) if tail is not None else None,
@@ -287,6 +290,9 @@ def summarize(stats: List[Dict[str, Any]]) -> Dict[str, Any]:
         "time_to_goal_s": float(np.mean(ttg)) if ttg else None,
         "final_error_px": float(np.mean(fe)) if fe else None,
         "final_error_px_median": float(np.median(fe)) if fe else None,
+        "final_error_runs": len(fe),
+        "final_centroid_px": (np.mean([s["final_centroid_px"] for s in stats if s["final_centroid_px"] is not None],
+                                      axis=0).round(2).tolist() if fe else None),
         "jerk": float(np.mean([s["jerk"] for s in stats])),
         "ball_lost_rate": sum(s["ball_lost"] for s in stats) / n,
     }
@@ -318,7 +324,7 @@ def evaluate_batch(agent_path: Path, starts: List[Dict[str, Any]], *, camera: st
             for i in range(0, len(starts), chunk)]
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # type: ignore[import-untyped]
         bar = tqdm(total=len(starts), desc=desc, unit="start", leave=False)
     results: List[Dict[str, Any]] = []
     try:
@@ -356,6 +362,10 @@ def format_table(metrics: Dict[str, Any]) -> str:
         lines.append(f"{key:<16}{cells[0]:>12}{cells[1]:>12}")
     d = metrics["dataset"]
     lines.append("-" * 40)
+    if all("final_error_runs" in metrics[m] for m in ("cvq", "tabular")):
+        lines.append(f"final_error_px over the runs that kept the ball: cvq {metrics['cvq']['final_error_runs']}"
+                     f"/{metrics['cvq']['starts']}, tabular {metrics['tabular']['final_error_runs']}"
+                     f"/{metrics['tabular']['starts']}")
     lines.append(f"data set: {d['size']} experiences from {d['frames']} frames, {d['episodes']} episodes; "
                  f"{metrics['cvq']['starts']} starts ({metrics['config']['batch_camera']} camera)")
     return "\n".join(lines)
@@ -385,8 +395,8 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
     data = collect(env, args.collect_frames, seed=args.seed, state_grid=probe.state_grid,
                    timeout=args.timeout, hysteresis=args.hysteresis, progress=args.progress)
     goal_tol = goal_tolerance_of(env)
-    if args.eval_frames is None:
-        args = replace(args, eval_frames=int(env.spec.max_episode_steps))
+    frames = int(args.eval_frames if args.eval_frames is not None else env.spec.max_episode_steps)
+    args = replace(args, eval_frames=frames)
     max_bearing = widest_bearing(env, args.step_distance, seed=args.seed)
     env_fps = float(env.metadata.get("render_fps", 30))
     data.meta.update({"camera": args.collect_camera, "goal_tolerance": goal_tol})
@@ -417,7 +427,7 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
     step: Dict[str, Dict[str, Any]] = {}
     for method in ("cvq", "tabular"):
         step[method] = run_policy(renv, agents[method], seed=args.seed, distance=args.step_distance,
-                                  bearing=args.step_bearing, frames=args.eval_frames, goal_tolerance=goal_tol)
+                                  bearing=args.step_bearing, frames=frames, goal_tolerance=goal_tol)
     renv.close()
     times["step_response_s"] = time.perf_counter() - t0
 
@@ -429,7 +439,7 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
     per_start: Dict[str, List[Dict[str, Any]]] = {}
     for method in ("cvq", "tabular"):
         per_start[method] = evaluate_batch(out / f"agent_{method}.npz", starts, camera=args.batch_camera,
-                                           goal_tolerance=args.goal_tolerance, frames=args.eval_frames,
+                                           goal_tolerance=args.goal_tolerance, frames=frames,
                                            workers=args.workers, progress=args.progress, desc=f"batch {method}")
     times["batch_s"] = time.perf_counter() - t0
 
@@ -458,7 +468,8 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
         m = summarize(per_start[method])
         m["sweeps"] = hist[method]["sweeps"]
         m["converged"] = hist[method]["converged"]
-        sr = run_stats(step[method], args.eval_frames)
+        m["goal_vertex"] = goal_vertex_report(agents[method])
+        sr = run_stats(step[method], frames)
         m["step_response"] = {k: sr[k] for k in ("success", "time_to_goal_s", "final_error_px", "jerk", "ball_lost")}
         metrics[method] = m
     metrics["dataset"] = {"size": len(data), "frames": data.meta["frames"],
@@ -479,6 +490,20 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
     (out / "metrics.txt").write_text(table + "\n")
     _log("\n" + table, quiet)
     return metrics
+
+
+def goal_vertex_report(agent: Agent) -> Dict[str, Any]:
+    """The learned values at the representative state on the goal (128, 110): its best
+    representative action and how flat its row of Q values is (max - min, and the gap between
+    the best and the second best). No experience starts inside the goal (the episode ends
+    there), so this row is learned only from starts around it, from every side."""
+    i = int(agent.state_grid.nearest(GOAL))
+    row = np.asarray(agent.q)[i]
+    order = np.argsort(row)[::-1]
+    return {"vertex": np.asarray(agent.state_grid.vertices[i]).tolist(),
+            "best_action": np.asarray(agent.action_grid.vertices[int(order[0])]).tolist(),
+            "q_max": float(row[order[0]]), "q_min": float(row.min()),
+            "best_minus_second": float(row[order[0]] - row[order[1]])}
 
 
 def fig9_capture_frames(args: Args) -> List[int]:

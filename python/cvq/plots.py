@@ -22,9 +22,9 @@ LABELS = {"cvq": "continuous valued Q-learning", "tabular": "standard Q-learning
 def _grid_lines(ax, grid, horizontal: bool = True) -> None:
     pts = grid.points
     for p in pts[0]:
-        ax.axvline(p, color="0.75", lw=0.6, zorder=0)
+        ax.axvline(p, color="0.6", lw=0.6, zorder=2)
     for p in pts[1]:
-        ax.axhline(p, color="0.75", lw=0.6, zorder=0)
+        ax.axhline(p, color="0.6", lw=0.6, zorder=2)
 
 
 def _save(fig, path) -> Path:
@@ -36,9 +36,11 @@ def _save(fig, path) -> Path:
 
 def centroid_distribution(data, state_grid, path) -> Path:
     """Figure 5: where the ball's centroid was at the start of each experience."""
-    fig, ax = plt.subplots(figsize=(5.2, 4.6))
+    fig, ax = plt.subplots(figsize=(5.6, 4.6))
     x = data.x
-    ax.scatter(x[:, 0], x[:, 1], s=1.5, alpha=0.25, color="tab:blue", rasterized=True)
+    h = ax.hist2d(x[:, 0], x[:, 1], bins=[64, 55], range=[[0, W], [0, H]], cmap="Blues",
+                  norm=matplotlib.colors.LogNorm(), zorder=1)
+    fig.colorbar(h[3], ax=ax, label="experiences per 4 x 4 px")
     _grid_lines(ax, state_grid)
     ax.plot([128], [110], marker="+", color="k", ms=12, mew=2, label="goal (128, 110)")
     ax.set_xlim(0, W)
@@ -47,23 +49,24 @@ def centroid_distribution(data, state_grid, path) -> Path:
     ax.set_xlabel("centroid x [px]")
     ax.set_ylabel("centroid y [px]")
     ax.set_title(f"Fig. 5: ball centroid in the data ({len(data)} experiences)\n"
-                 "grey: the 9 x 9 representative states", fontsize=9)
+                 "lines: the 9 x 9 representative states", fontsize=9)
     ax.legend(loc="lower right", fontsize=8)
     return _save(fig, path)
 
 
 def action_distribution(data, action_grid, path) -> Path:
     """Figure 6: the (left, right) torques of the experiences."""
-    fig, ax = plt.subplots(figsize=(4.6, 4.6))
+    fig, ax = plt.subplots(figsize=(5.4, 4.6))
     u = data.u
-    ax.scatter(u[:, 0], u[:, 1], s=1.5, alpha=0.25, color="tab:green", rasterized=True)
+    h = ax.hist2d(u[:, 0], u[:, 1], bins=20, range=[[-1, 1], [-1, 1]], cmap="Greens", zorder=1)
+    fig.colorbar(h[3], ax=ax, label="experiences per bin")
     _grid_lines(ax, action_grid)
     ax.set_xlim(-1.05, 1.05)
     ax.set_ylim(-1.05, 1.05)
     ax.set_aspect("equal")
     ax.set_xlabel("left wheel torque")
     ax.set_ylabel("right wheel torque")
-    ax.set_title("Fig. 6: actions in the data\ngrey: the 5 x 5 representative actions", fontsize=9)
+    ax.set_title("Fig. 6: actions in the data\nlines: the 5 x 5 representative actions", fontsize=9)
     return _save(fig, path)
 
 
