@@ -4,7 +4,8 @@ Prints updates per second for ``update_batch``, for ``fit`` (offline replay of a
 set over several sweeps, which computes the contribution values once), for a Python loop of
 ``update``, and for a per-transition numpy implementation of eq. (9), on the paper's
 configuration (2-D state 9x9, 2-D action 5x5) and on a 4-D state (10^4 vertices) with a 2-D
-action; the cost of one ``update`` call from Python; and batch greedy actions per second.
+action (and on a 6-D state of 10^6 vertices, to show that the cost follows the 2^n x 2^m
+contributing pairs, not the table size); the cost of one ``update`` call from Python; and batch greedy actions per second.
 Ratios are against the numpy implementation measured in the same run.
 
     python bench/core.py [--quick]
@@ -103,6 +104,8 @@ def main() -> None:
     action = cvq.Grid([-1, -1], [1, 1], [5, 5])
     bench("paper", cvq.Grid([0, 0], [256, 220], [9, 9]), action, args.quick)
     bench("4-D state", cvq.Grid([0] * 4, [1] * 4, [10] * 4), action, args.quick)
+    # Cost follows the 2^n x 2^m contributing pairs, not N x M: 10^6 states still run fast.
+    bench("6-D state", cvq.Grid([0] * 6, [1] * 6, [10] * 6), action, quick=True)
     print("\ntargets: paper update_batch >= 5,000,000/s and >= 500x numpy; update() < 2 us; greedy >= 5,000,000/s")
 
 

@@ -32,20 +32,29 @@ impl ContinuousQ {
         ContinuousQ { table }
     }
 
-    /// eq. (8) from state contributions already in `s.xi`/`s.xw` (or `s.ni`/`s.nw`):
-    /// sum_i sum_j w_i^x w_j^{x*} Q_ij with w^{x*} = sum_i' w_i'^x e(argmax_j Q_i'j) (eq. 6).
+    /// eq. (8) from state contribution values: sum_i sum_j w_i^x w_j^{x*} Q_ij with
+    /// w^{x*} = sum_i' w_i'^x e(argmax_j Q_i'j) (eq. 6). w^{x*} has at most 2^n non-zero
+    /// entries, often far fewer: each distinct greedy action is gathered once, so the table is
+    /// read 2^n x (distinct actions) times rather than 2^n x 2^n.
     fn max_q_of(&self, idx: &[usize], w: &[f64]) -> f64 {
         let t = &self.table;
         let mut total = 0.0;
-        for (&i, &wi) in idx.iter().zip(w) {
-            if wi == 0.0 {
+        for (k, &ik) in idx.iter().enumerate() {
+            let j = t.best_of(ik);
+            if idx[..k].iter().any(|&p| t.best_of(p) == j) {
+                continue; // gathered at its first corner
+            }
+            let wj: f64 = idx[k..]
+                .iter()
+                .zip(&w[k..])
+                .filter(|(&p, _)| t.best_of(p) == j)
+                .map(|(_, &wp)| wp)
+                .sum();
+            if wj == 0.0 {
                 continue;
             }
-            let mut row = 0.0;
-            for (&k, &wk) in idx.iter().zip(w) {
-                row += wk * t.get(i, t.best_of(k));
-            }
-            total += wi * row;
+            let column: f64 = idx.iter().zip(w).map(|(&i, &wi)| wi * t.get(i, j)).sum();
+            total += wj * column;
         }
         total
     }
