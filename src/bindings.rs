@@ -200,7 +200,7 @@ fn counts(obj: &Bound<'_, PyAny>, n: usize) -> PyResult<Vec<usize>> {
     };
     data.iter()
         .map(|&v| {
-            if v.fract() == 0.0 && v >= 0.0 && v < 1e12 {
+            if v.fract() == 0.0 && (0.0..1e12).contains(&v) {
                 Ok(v as usize)
             } else {
                 Err(PyValueError::new_err(format!(
@@ -500,6 +500,27 @@ impl Learner for AnyLearner {
     }
 }
 
+/// A batch copied out of the caller's arrays, so the interpreter can be detached while it is used.
+struct OwnedTransitions {
+    x: Vec<f64>,
+    u: Vec<f64>,
+    r: Vec<f64>,
+    x_next: Vec<f64>,
+    terminal: Vec<bool>,
+}
+
+impl OwnedTransitions {
+    fn view(&self) -> Transitions<'_> {
+        Transitions {
+            x: &self.x,
+            u: &self.u,
+            r: &self.r,
+            x_next: &self.x_next,
+            terminal: &self.terminal,
+        }
+    }
+}
+
 /// Batches at least this long are computed with the interpreter detached.
 const DETACH_AT: usize = 256;
 
@@ -570,14 +591,20 @@ impl PyLearner {
         r: &Bound<'py, PyAny>,
         x_next: &Bound<'py, PyAny>,
         terminal: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, Vec<bool>)> {
+    ) -> PyResult<OwnedTransitions> {
         let (n, m) = self.dims();
         let (xs, b) = rows(x, "x", n)?;
         let (us, _) = rows(u, "u", m)?;
         let (rs, _) = rows(r, "r", 1)?;
         let (xns, _) = rows(x_next, "x_next", n)?;
         let ts = flags(terminal, b)?;
-        Ok((xs, us, rs, xns, ts))
+        Ok(OwnedTransitions {
+            x: xs,
+            u: us,
+            r: rs,
+            x_next: xns,
+            terminal: ts,
+        })
     }
 }
 
@@ -767,14 +794,8 @@ impl PyLearner {
         x_next: &Bound<'py, PyAny>,
         terminal: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let (xs, us, rs, xns, ts) = self.transitions_from(x, u, r, x_next, terminal)?;
-        let t = Transitions {
-            x: &xs,
-            u: &us,
-            r: &rs,
-            x_next: &xns,
-            terminal: &ts,
-        };
+        let owned = self.transitions_from(x, u, r, x_next, terminal)?;
+        let t = owned.view();
         let td = self.with_detached(py, true, |l| l.update_batch(t))?;
         Ok(td.into_pyarray(py))
     }
@@ -797,14 +818,8 @@ impl PyLearner {
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let epochs = count_arg(epochs, "epochs")?;
         let shuffle = seed_arg(shuffle, "shuffle")?;
-        let (xs, us, rs, xns, ts) = self.transitions_from(x, u, r, x_next, terminal)?;
-        let t = Transitions {
-            x: &xs,
-            u: &us,
-            r: &rs,
-            x_next: &xns,
-            terminal: &ts,
-        };
+        let owned = self.transitions_from(x, u, r, x_next, terminal)?;
+        let t = owned.view();
         let means = self.with_detached(py, true, |l| l.fit(t, epochs, shuffle))?;
         Ok(means.into_pyarray(py))
     }

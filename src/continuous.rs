@@ -221,6 +221,7 @@ mod tests {
     }
 
     /// Literal eq. (5), (6), (8) over all N x M entries, to check the sparse sums.
+    #[allow(clippy::needless_range_loop)] // index loops read like the equations' sums
     fn dense_max_q(l: &ContinuousQ, x: &[f64]) -> f64 {
         let t = l.table();
         let (n_s, n_a) = (t.state_grid().len(), t.width());

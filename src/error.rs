@@ -42,7 +42,7 @@ pub fn check_finite(arg: &str, values: &[f64]) -> Result<()> {
 
 /// Checks that a flat row-major buffer holds whole rows of `width` values.
 pub fn check_rows(arg: &str, values: &[f64], width: usize) -> Result<usize> {
-    if width == 0 || values.len() % width != 0 {
+    if width == 0 || !values.len().is_multiple_of(width) {
         return Err(CoreError::new(
             arg,
             format!(

@@ -270,8 +270,8 @@ impl Grid {
     pub fn dominant(&self, x: &[f64]) -> (usize, f64) {
         let mut index = 0usize;
         let mut value = 1.0;
-        for k in 0..self.ndim() {
-            let AxisCell { lower, t } = self.cell(k, x[k]);
+        for (k, &xk) in x.iter().enumerate().take(self.ndim()) {
+            let AxisCell { lower, t } = self.cell(k, xk);
             let (i, l) = if t > 0.5 {
                 (lower + 1, t)
             } else {
@@ -308,7 +308,7 @@ mod tests {
     fn flat_index_is_c_order() {
         let g = Grid::uniform(&[0.0, 0.0, 0.0], &[1.0, 2.0, 3.0], &[2, 3, 4]).unwrap();
         let mut v = [0.0; 3];
-        g.vertex_into(1 * 12 + 2 * 4 + 3, &mut v);
+        g.vertex_into(12 + 2 * 4 + 3, &mut v);
         assert_eq!(v, [1.0, 2.0, 3.0]);
         assert_eq!(g.len(), 24);
     }

@@ -316,6 +316,9 @@ impl Scratch {
     }
 }
 
+/// A per-state computation writing its outputs into a slice (see `Learner::map_states`).
+pub type StateMap<L> = dyn Fn(&L, &mut Scratch, &[f64], &mut [f64]);
+
 /// A Q-learner on a grid of representative states and actions. Implementors give the
 /// unchecked arithmetic of their equations; the checked, single and batched forms follow.
 pub trait Learner: Sized {
@@ -376,12 +379,7 @@ pub trait Learner: Sized {
     }
 
     /// Applies `f` to every state of a row-major batch, writing `width` outputs per state.
-    fn map_states(
-        &self,
-        xs: &[f64],
-        width: usize,
-        f: &dyn Fn(&Self, &mut Scratch, &[f64], &mut [f64]),
-    ) -> Result<Vec<f64>> {
+    fn map_states(&self, xs: &[f64], width: usize, f: &StateMap<Self>) -> Result<Vec<f64>> {
         let n = self.table().state_grid().ndim();
         let b = check_rows("x", xs, n)?;
         check_finite("x", xs)?;
