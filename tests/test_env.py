@@ -216,6 +216,31 @@ def test_goal_at_50cm_in_both_camera_modes(render_env: BallChaseEnv,
         assert reward == 1.0 and term and not trunc and info["goal_reached"]
 
 
+def test_goal_does_not_terminate_when_asked() -> None:
+    """terminate_on_goal=False: the goal pays 1 per frame and sets goal_reached, the episode
+    goes on; losing the ball still terminates."""
+    env = make(camera="analytic", terminate_on_goal=False)
+    assert env.terminate_on_goal is False and make(camera="analytic").terminate_on_goal is True
+    env.reset(seed=0, options={"ball_distance": 0.5, "ball_bearing": 0.0})
+    for _ in range(5):
+        obs, reward, term, trunc, info = env.step(np.zeros(2, np.float32))
+        assert reward == 1.0 and not term and not trunc and info["goal_reached"]
+        assert isinstance(term, bool)
+    env.reset(seed=0, options={"ball_distance": 0.5, "ball_bearing": 0.0})
+    for _ in range(60):  # spin in place until the ball leaves the image
+        obs, reward, term, trunc, info = env.step(np.array([1.0, -1.0], np.float32))
+        if term:
+            break
+    assert term and info["ball_lost"] and not info["goal_reached"] and reward == 0.0
+    env.close()
+    with pytest.raises(TypeError, match="terminate_on_goal"):
+        BallChaseEnv(terminate_on_goal="no")
+    # through gymnasium.make, with the time limit still truncating
+    genv = gym.make(ENV_ID, camera="analytic", terminate_on_goal=False)
+    assert genv.unwrapped.terminate_on_goal is False
+    genv.close()
+
+
 def test_step_response_start_3m_in_view(render_env: BallChaseEnv) -> None:
     obs, info = render_env.reset(options={"ball_distance": 3.0, "ball_bearing": 10.0})
     assert info["ball_visible"] and not info["goal_reached"]

@@ -55,6 +55,10 @@ def _build() -> "tuple[argparse.ArgumentParser, argparse.ArgumentParser]":
                    help="small settings (< 2 min): fewer frames, analytic camera for the batch")
     r.add_argument("--workers", type=_positive, default=None, metavar="K",
                    help="processes for the batch evaluation (default: 2)")
+    r.add_argument("--collect-goal", choices=("terminal", "continue"), default=None,
+                   help="during collection only: the goal ends the episode (terminal) or is a "
+                        "rewarding state the random exploration drives on through (continue); "
+                        "default: the experiment's default")
     r.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p, r
 
@@ -85,6 +89,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         kw = {"out": str(out), "seed": args.seed, "progress": not args.no_progress}
         if args.workers is not None:
             kw["workers"] = args.workers
+        if args.collect_goal is not None:
+            kw["collect_goal"] = args.collect_goal
         cfg = Args.quick(**kw) if args.quick else Args(**kw)
         t0 = time.perf_counter()
         try:

@@ -13,7 +13,9 @@ as a ``.npz`` file with a format tag and version.
 Reward over an interval: the **sum** of the per-frame rewards, not discounted inside the
 interval. The learner discounts by ``gamma`` once per experience (paper: eq. 9 with a fixed
 ``gamma``), i.e. one interval is one decision step. For BallChase-v0 the only non-zero reward
-arrives on the terminal goal frame, so sum and frame-discounted sum differ only by that factor.
+arrives on goal frames: with the default ``terminate_on_goal=True`` that is the one terminal
+frame, so sum and frame-discounted sum differ only by that factor; with
+``terminate_on_goal=False`` an interval spent at the goal collects 1 per goal frame.
 """
 from __future__ import annotations
 
@@ -210,10 +212,12 @@ def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: bool = 
     experiences.
 
     Episodes restart whenever the environment terminates (goal, ball lost) or truncates (time
-    limit). The first reset uses ``seed``, later resets continue the env's own seeded generator,
-    and the actions come from ``numpy.random.default_rng(seed)``: the same seed gives the same
-    data set. ``timing=False`` records every frame as an experience (a new random action each
-    frame). Experiences of the interval still open when the frame budget runs out are dropped.
+    limit); an env that does not terminate at the goal (BallChase-v0 with
+    ``terminate_on_goal=False``) is simply driven on through it. The first reset uses ``seed``,
+    later resets continue the env's own seeded generator, and the actions come from
+    ``numpy.random.default_rng(seed)``: the same seed gives the same data set. ``timing=False``
+    records every frame as an experience (a new random action each frame). Experiences of the
+    interval still open when the frame budget runs out are dropped.
     """
     if frames < 1:
         raise ValueError(f"frames must be >= 1, got {frames}")
@@ -230,6 +234,8 @@ def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: bool = 
     reasons: Dict[str, int] = {}
     episode = 0
     n_goal = n_lost = n_trunc = 0
+    goal_frames = 0
+    visited: set = set()
     obs, info = env.reset(seed=seed, options=reset_options)
     bar = None
     if progress:
@@ -241,12 +247,15 @@ def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: bool = 
             action = held if held is not None else rng.uniform(low, high)
             next_obs, reward, terminated, truncated, info = env.step(action.astype(np.float32))
             exp = seg.step(obs, action, reward, next_obs, terminated, truncated)
+            if info.get("goal_reached"):
+                goal_frames += 1
+                visited.add(episode)
             if exp is not None:
                 x0, u, r, x1, term = exp
                 xs.append(x0); us.append(u); rs.append(r); xns.append(x1); ts.append(term); eps.append(episode)
                 reasons[seg.last_reason or "?"] = reasons.get(seg.last_reason or "?", 0) + 1
             if terminated or truncated:
-                if info.get("goal_reached"):
+                if terminated and info.get("goal_reached"):
                     n_goal += 1
                 elif info.get("ball_lost"):
                     n_lost += 1
@@ -267,6 +276,7 @@ def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: bool = 
     meta = {
         "seed": int(seed), "frames": int(frames), "episodes_started": int(episode + 1),
         "episodes_goal": n_goal, "episodes_ball_lost": n_lost, "episodes_truncated": n_trunc,
+        "goal_frames": int(goal_frames), "episodes_visiting_goal": len(visited),
         "timing": bool(timing), "timeout": int(timeout), "hysteresis": float(hysteresis),
         "same_vertex": bool(same_vertex), "fire_reasons": reasons,
         "env_id": getattr(getattr(env, "spec", None), "id", None),

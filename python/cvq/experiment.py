@@ -1,7 +1,9 @@
 """The paper's section-4 experiment on BallChase-v0, top to bottom (cleanrl style).
 
 1. **Collect** experience with random actions, each held until the next update time
-   (section 3.3, :class:`cvq.UpdateTiming`), episodes restarted on goal / ball lost / time limit.
+   (section 3.3, :class:`cvq.UpdateTiming`), episodes restarted on goal / ball lost / time limit
+   (``collect_goal="continue"``: on ball lost / time limit only, the goal being a rewarding state
+   the exploration passes through).
    Collection uses ``camera="analytic"`` by default: the same camera model as the rendered
    pipeline, projected instead of rendered and segmented (agreement within 1 px where the ball
    is fully in view, see the env), about two orders of magnitude faster.
@@ -56,6 +58,7 @@ from cvq.data import Dataset, collect
 __all__ = ["Args", "run", "run_policy", "evaluate_batch", "summarize", "train", "GOAL", "format_table"]
 
 GOAL = np.array([128.0, 110.0])
+COLLECT_GOAL_MODES = ("terminal", "continue")
 ENV_ID = "cvq/BallChase-v0"
 
 
@@ -76,6 +79,12 @@ class Args:
     start_distance_range, bearing uniform over the env's default +-35 deg). The env's default lower
     bound, 0.8 m, leaves the image below y ~ 80 px, including the goal (ball at 0.5 m), nearly
     unexplored by random actions"""
+    collect_goal: str = "terminal"
+    """what the goal does during *collection* only: "terminal" (the goal frame ends the episode, as
+    the env's gymnasium episode does; no experience starts at the goal) or "continue" (the env's
+    terminate_on_goal=False: the goal frame pays 1 as before and the experience bootstraps, the
+    episode goes on with random actions; only losing the ball or the time limit restart it, as with
+    a real robot exploring through the goal). Evaluation is the same either way"""
     state_num: Tuple[int, int] = (9, 9)
     """representative states per image axis (paper: 9 x 9)"""
     action_num: Tuple[int, int] = (5, 5)
@@ -387,11 +396,14 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
 
     # 1. collect -----------------------------------------------------------------------
     t0 = time.perf_counter()
+    if args.collect_goal not in COLLECT_GOAL_MODES:
+        raise ValueError(f"collect_goal must be one of {COLLECT_GOAL_MODES}, got {args.collect_goal!r}")
     env = make_env(args.collect_camera, args.goal_tolerance,
-                   start_distance_range=tuple(args.collect_distance))
+                   start_distance_range=tuple(args.collect_distance),
+                   terminate_on_goal=(args.collect_goal == "terminal"))
     probe = make_agent(env, "cvq", args)
     _log(f"[1/5] collecting {args.collect_frames} frames of random exploration "
-         f"({args.collect_camera} camera) ...", quiet)
+         f"({args.collect_camera} camera, goal {args.collect_goal}) ...", quiet)
     data = collect(env, args.collect_frames, seed=args.seed, state_grid=probe.state_grid,
                    timeout=args.timeout, hysteresis=args.hysteresis, progress=args.progress)
     goal_tol = goal_tolerance_of(env)
@@ -475,6 +487,10 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
     metrics["dataset"] = {"size": len(data), "frames": data.meta["frames"],
                           "episodes": data.meta["episodes_started"],
                           "episodes_goal": data.meta["episodes_goal"],
+                          "goal_frames": data.meta["goal_frames"],
+                          "episodes_visiting_goal": data.meta["episodes_visiting_goal"],
+                          "experiences_rewarded": int((data.r > 0).sum()),
+                          "experiences_from_goal_vertex": goal_vertex_experiences(data, agents["cvq"]),
                           "episodes_ball_lost": data.meta["episodes_ball_lost"],
                           "fire_reasons": data.meta["fire_reasons"], "path": data_path.name}
     cfg = asdict(args)
@@ -495,8 +511,9 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
 def goal_vertex_report(agent: Agent) -> Dict[str, Any]:
     """The learned values at the representative state on the goal (128, 110): its best
     representative action and how flat its row of Q values is (max - min, and the gap between
-    the best and the second best). No experience starts inside the goal (the episode ends
-    there), so this row is learned only from starts around it, from every side."""
+    the best and the second best). With ``collect_goal="terminal"`` no experience starts inside
+    the goal (the episode ends there), so this row is learned only from starts around it, from
+    every side."""
     i = int(agent.state_grid.nearest(GOAL))
     row = np.asarray(agent.q)[i]
     order = np.argsort(row)[::-1]
@@ -504,6 +521,14 @@ def goal_vertex_report(agent: Agent) -> Dict[str, Any]:
             "best_action": np.asarray(agent.action_grid.vertices[int(order[0])]).tolist(),
             "q_max": float(row[order[0]]), "q_min": float(row.min()),
             "best_minus_second": float(row[order[0]] - row[order[1]])}
+
+
+def goal_vertex_experiences(data: Dataset, agent: Agent) -> int:
+    """How many experiences start nearest to the goal vertex (its Voronoi cell on the grid)."""
+    i = int(agent.state_grid.nearest(GOAL))
+    if len(data) == 0:
+        return 0
+    return int(sum(int(agent.state_grid.nearest(x)) == i for x in data.x))
 
 
 def fig9_capture_frames(args: Args) -> List[int]:

@@ -141,7 +141,10 @@ class BallChaseEnv(gym.Env):
 
     Terminated when the goal is reached (`info["goal_reached"]`) or when no pixel of the
     ball is in the image (`info["ball_lost"]`). Truncated by `TimeLimit` after 400 frames
-    (13.3 s; the paper plots 250).
+    (13.3 s; the paper plots 250). With `terminate_on_goal=False` the goal does not end the
+    episode: a goal frame still pays 1 and sets `info["goal_reached"]`, but `terminated` stays
+    False and the episode goes on (as a real robot exploring at random drives on through the
+    goal; only losing the ball or the time limit then ends the episode).
 
     ## Info
 
@@ -154,7 +157,7 @@ class BallChaseEnv(gym.Env):
     ```python
     import gymnasium as gym, cvq
     env = gym.make("cvq/BallChase-v0", camera="render", observation="centroid",
-                   goal_tolerance=10.0, render_mode="rgb_array")
+                   goal_tolerance=10.0, terminate_on_goal=True, render_mode="rgb_array")
     ```
 
     * `camera`: `"render"` or `"analytic"`.
@@ -162,6 +165,8 @@ class BallChaseEnv(gym.Env):
     * `goal_tolerance`: goal radius in pixels (default 10, about +-7 cm in distance and
       +-3.5 degrees in bearing at 0.5 m).
     * `lost_penalty`: subtracted from the reward when the ball is lost (default 0).
+    * `terminate_on_goal`: whether reaching the goal terminates the episode (default True;
+      False: the goal is a rewarding state the episode passes through, see "Episode End").
     * `start_distance_range`, `start_bearing_range`: the random start, (0.8, 3.0) m
       (low at least 0.3 m, low <= high) and +-35 degrees (in [0, 180]).
     * `render_mode`: `"rgb_array"` (a 320 x 240 view from behind the robot with the camera
@@ -206,6 +211,7 @@ class BallChaseEnv(gym.Env):
         lost_penalty: float = 0.0,
         start_distance_range: tuple[float, float] = (0.8, 3.0),
         start_bearing_range: float = 35.0,
+        terminate_on_goal: bool = True,
     ) -> None:
         if camera not in _CAMERA_MODES:
             raise ValueError(f"camera must be one of {_CAMERA_MODES}, got {camera!r}")
@@ -235,7 +241,11 @@ class BallChaseEnv(gym.Env):
         if not 0.0 <= bearing_range <= 180.0:
             raise ValueError(f"start_bearing_range must be in [0, 180] degrees, got "
                              f"{bearing_range}")
+        if not isinstance(terminate_on_goal, (bool, np.bool_)):
+            raise TypeError(f"terminate_on_goal must be a bool, got "
+                            f"{type(terminate_on_goal).__name__} {terminate_on_goal!r}")
         self.render_mode = render_mode
+        self.terminate_on_goal = bool(terminate_on_goal)
         self.camera_mode = camera
         self.observation_mode = observation
         self.goal_tolerance = tol
@@ -398,7 +408,7 @@ class BallChaseEnv(gym.Env):
                  forces=[tau0 * al - fc * math.tanh(4.0 * wl), tau0 * ar - fc * math.tanh(4.0 * wr)])
         f.step()  # SUBSTEPS internal steps of FRAME_DT / SUBSTEPS
         obs, info = self._observe()
-        terminated = info["goal_reached"] or info["ball_lost"]
+        terminated = (info["goal_reached"] and self.terminate_on_goal) or info["ball_lost"]
         reward = 1.0 if info["goal_reached"] else (-self.lost_penalty if info["ball_lost"] else 0.0)
         if self.render_mode == "human":
             self.render()
