@@ -22,9 +22,10 @@ Nothing is pickled, so loading a file runs no code from it.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import zipfile
-from typing import Any, Union
+from typing import Any, Iterator, Union
 
 import numpy as np
 
@@ -39,6 +40,33 @@ def _grid_arrays(prefix: str, grid: Any) -> dict[str, np.ndarray]:
     for k, pts in enumerate(grid.points):
         out[f"{prefix}_axis_{k}"] = np.asarray(pts, dtype=np.float64)
     return out
+
+
+@contextlib.contextmanager
+def open_archive(path: PathLike, fmt: str, version: int, what: str) -> Iterator[Any]:
+    """Opens a cvq ``.npz`` archive and checks its ``format`` tag and ``version``.
+
+    Any way the file can be unreadable, foreign or damaged (including inside the ``with``
+    body, e.g. a bad field) becomes a ``ValueError`` that names the file and ``what`` it
+    should have been; a missing file stays a ``FileNotFoundError``.
+    """
+    where = os.fspath(path)
+    if not os.path.exists(where):
+        raise FileNotFoundError(f"path: no such file {where!r}")
+    try:
+        with open(where, "rb") as f:
+            data = np.load(f, allow_pickle=False)
+            if not isinstance(data, np.lib.npyio.NpzFile):
+                raise ValueError("it is a single numpy array, not a .npz archive")
+            with data:
+                if "format" not in data.files or _field(data, "format", _scalar(str)) != fmt:
+                    raise ValueError(f"it has no {fmt!r} format tag")
+                found = _field(data, "version", _scalar(int))
+                if found != version:
+                    raise ValueError(f"it has format version {found}; this cvq reads version {version}")
+                yield data
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, TypeError, KeyError) as e:
+        raise ValueError(f"path: {where!r} is not a {what} file, or is damaged: {e}") from None
 
 
 def _field(data: Any, key: str, convert: Any) -> Any:
@@ -102,45 +130,26 @@ def save_learner(learner: Any, path: PathLike) -> None:
         np.savez(f, **arrays)
 
 
-def _read(data: Any, cls: Any) -> Any:
-    from cvq import _core
-
-    if "format" not in data.files or _field(data, "format", _scalar(str)) != FORMAT:
-        raise ValueError("it is not a cvq learner file")
-    version = _field(data, "version", _scalar(int))
-    if version != VERSION:
-        raise ValueError(f"it has format version {version}; this cvq reads version {VERSION}")
-    kind = _field(data, "kind", _scalar(str))
-    if kind not in ("ContinuousQ", "TabularQ"):
-        raise ValueError(f"it holds an unknown learner kind {kind!r}")
-    if cls is not None and cls.__name__ not in (kind, "QLearner"):
-        raise ValueError(f"it holds a {kind}, not a {cls.__name__}")
-    learner = getattr(_core, kind)(
-        _grid_from("state", data),
-        _grid_from("action", data),
-        alpha=_field(data, "alpha", _scalar(float)),
-        gamma=_field(data, "gamma", _scalar(float)),
-        seed=0,
-    )
-    learner.q = _field(data, "q", lambda a: np.asarray(a, dtype=np.float64))
-    learner.rng_state = _field(data, "rng_state", lambda a: [int(v) for v in a.reshape(4).astype(np.uint64)])
-    return learner
-
-
 def load_learner(path: PathLike, cls: Any = None) -> Any:
     """Read a learner written by ``save``; ``cls`` (if given) must be the class it holds."""
-    where = os.fspath(path)
-    if not os.path.exists(where):
-        raise FileNotFoundError(f"path: no such file {where!r}")
-    try:
-        with open(where, "rb") as f:
-            data = np.load(f, allow_pickle=False)
-            if not isinstance(data, np.lib.npyio.NpzFile):
-                raise ValueError("it is a single numpy array, not a cvq learner archive")
-            with data:
-                return _read(data, cls)
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, TypeError, KeyError) as e:
-        raise ValueError(f"path: {where!r} is not a readable cvq learner file: {e}") from None
+    from cvq import _core
+
+    with open_archive(path, FORMAT, VERSION, "cvq learner") as data:
+        kind = _field(data, "kind", _scalar(str))
+        if kind not in ("ContinuousQ", "TabularQ"):
+            raise ValueError(f"it holds an unknown learner kind {kind!r}")
+        if cls is not None and cls.__name__ not in (kind, "QLearner"):
+            raise ValueError(f"it holds a {kind}, not a {cls.__name__}")
+        learner = getattr(_core, kind)(
+            _grid_from("state", data),
+            _grid_from("action", data),
+            alpha=_field(data, "alpha", _scalar(float)),
+            gamma=_field(data, "gamma", _scalar(float)),
+            seed=0,
+        )
+        learner.q = _field(data, "q", lambda a: np.asarray(a, dtype=np.float64))
+        learner.rng_state = _field(data, "rng_state", lambda a: [int(v) for v in a.reshape(4).astype(np.uint64)])
+        return learner
 
 
 def load(path: PathLike) -> Any:

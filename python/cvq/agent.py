@@ -32,13 +32,13 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-import zipfile
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from cvq import _core
+from cvq._persist import _field, open_archive
 from cvq.data import Dataset, Segmenter
 
 __all__ = ["Agent", "AGENT_FORMAT", "AGENT_VERSION"]
@@ -330,26 +330,9 @@ class Agent:
     @classmethod
     def load(cls, path: Union[str, Path], observation_space=None, action_space=None) -> "Agent":
         """Load an agent written by :meth:`save` (ValueError for foreign or damaged files)."""
-        path = Path(path)
-        try:
-            z = np.load(path, allow_pickle=False)
-        except FileNotFoundError:
-            raise
-        except (zipfile.BadZipFile, ValueError, OSError, EOFError) as e:
-            raise ValueError(f"{path}: not a cvq agent file: {e}") from None
-        if not isinstance(z, np.lib.npyio.NpzFile):
-            raise ValueError(f"{path}: not a cvq agent file (a bare .npy array)")
-        with z:
-            if "format" not in z.files or str(z["format"]) != AGENT_FORMAT:
-                raise ValueError(f"{path}: not a cvq agent file (no '{AGENT_FORMAT}' format tag)")
-            version = int(z["version"]) if "version" in z.files else -1
-            if version != AGENT_VERSION:
-                raise ValueError(f"{path}: cvq agent format version {version} is not supported")
-            try:
-                settings = json.loads(str(z["settings"]))
-                learner_bytes = z["learner"].tobytes()
-            except (KeyError, zipfile.BadZipFile, ValueError, OSError, EOFError) as e:
-                raise ValueError(f"{path}: damaged cvq agent file: {e}") from None
+        with open_archive(path, AGENT_FORMAT, AGENT_VERSION, "cvq agent") as z:
+            settings = json.loads(_field(z, "settings", str))
+            learner_bytes = _field(z, "learner", lambda a: a.tobytes())
         lcls = _core.ContinuousQ if settings["method"] == "cvq" else _core.TabularQ
         with tempfile.TemporaryDirectory() as tmp:
             lp = os.path.join(tmp, "learner.npz")
