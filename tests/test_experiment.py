@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -95,6 +96,44 @@ def test_collect_goal_modes(mode):
         assert any(int(grid.nearest(x)) == i for x in d.x[rewarded])
 
 
+def test_collect_explore_representative():
+    """explore="representative" draws each interval's action uniformly among the action grid's
+    vertices (exact (0, 0) included), seeded; "uniform" keeps continuous torques."""
+    from cvq.data import collect
+    from cvq.experiment import Args, make_agent, make_env
+
+    args = Args()
+    env = make_env("analytic", None, start_distance_range=tuple(args.collect_distance))
+    probe = make_agent(env, "cvq", args)
+    kw = dict(seed=0, state_grid=probe.state_grid, progress=False)
+    d = collect(env, 5_000, explore="representative", action_grid=probe.action_grid, **kw)
+    d2 = collect(env, 5_000, explore="representative", action_grid=probe.action_grid, **kw)
+    u = collect(env, 2_000, **kw)
+    with pytest.raises(ValueError, match="action_grid"):
+        collect(env, 10, explore="representative", **kw)
+    with pytest.raises(ValueError, match="explore"):
+        collect(env, 10, explore="greedy", **kw)
+    env.close()
+    verts = np.asarray(probe.action_grid.vertices)
+    assert verts.shape == (25, 2)
+    # every action is exactly one of the 25 vertices, and several distinct ones occur, (0, 0) too
+    match = np.all(d.u[:, None, :] == verts[None, :, :], axis=2)
+    assert match.any(axis=1).all()
+    assert len(np.unique(match.argmax(axis=1))) >= 15
+    assert np.all(d.u == 0.0, axis=1).any()
+    assert d.meta["explore"] == "representative" and u.meta["explore"] == "uniform"
+    np.testing.assert_array_equal(d.u, d2.u)
+    # uniform: continuous torques, (almost surely) none on a vertex
+    assert not np.all(u.u[:, None, :] == verts[None, :, :], axis=2).any()
+
+
+def test_explore_validated(tmp_path):
+    from cvq.experiment import Args, run
+
+    with pytest.raises(ValueError, match="explore"):
+        run(Args(out=str(tmp_path), explore="greedy", progress=False), quiet=True)
+
+
 def test_collect_goal_validated(tmp_path):
     from cvq.experiment import Args, run
 
@@ -124,6 +163,7 @@ def test_notebook_runs(tmp_path):
     (["frobnicate"], "invalid choice"),
     (["reproduce", "--workers", "0"], "--workers"),
     (["reproduce", "--collect-goal", "stop"], "--collect-goal"),
+    (["reproduce", "--explore", "greedy"], "--explore"),
 ])
 def test_cli_bad_arguments(args, needle):
     p = _cli(*args)

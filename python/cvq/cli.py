@@ -59,6 +59,10 @@ def _build() -> "tuple[argparse.ArgumentParser, argparse.ArgumentParser]":
                    help="during collection only: the goal ends the episode (terminal) or is a "
                         "rewarding state the random exploration drives on through (continue); "
                         "default: the experiment's default")
+    r.add_argument("--explore", choices=("uniform", "representative"), default=None,
+                   help="collection's random actions: uniform over the torque box [-1, 1]^2 "
+                        "(uniform) or uniform among the 5 x 5 representative actions "
+                        "(representative); default: the experiment's default (uniform)")
     r.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p, r
 
@@ -91,6 +95,8 @@ def main(argv: Optional[List[str]] = None) -> int:
             kw["workers"] = args.workers
         if args.collect_goal is not None:
             kw["collect_goal"] = args.collect_goal
+        if args.explore is not None:
+            kw["explore"] = args.explore
         cfg = Args.quick(**kw) if args.quick else Args(**kw)
         t0 = time.perf_counter()
         try:

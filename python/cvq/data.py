@@ -29,10 +29,11 @@ import numpy as np
 
 from cvq import _core
 
-__all__ = ["Dataset", "Segmenter", "collect", "DATASET_FORMAT", "DATASET_VERSION"]
+__all__ = ["Dataset", "Segmenter", "collect", "DATASET_FORMAT", "DATASET_VERSION", "EXPLORE_MODES"]
 
 DATASET_FORMAT = "cvq-dataset"
 DATASET_VERSION = 1
+EXPLORE_MODES = ("uniform", "representative")
 
 Experience = Tuple[np.ndarray, np.ndarray, float, np.ndarray, bool]
 
@@ -206,7 +207,7 @@ def _box_bounds(space, what: str):
 def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: bool = True,
             timeout: int = 30, hysteresis: float = 0.01, same_vertex: bool = False,
             reset_options: Optional[dict] = None, progress: bool = True,
-            desc: str = "collect") -> Dataset:
+            desc: str = "collect", explore: str = "uniform", action_grid=None) -> Dataset:
     """Drive ``env`` for ``frames`` frames with uniformly random actions, each held until the next
     update time (paper, section 3.3: ``cvq.UpdateTiming`` on ``state_grid``), and return the
     experiences.
@@ -218,10 +219,24 @@ def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: bool = 
     ``numpy.random.default_rng(seed)``: the same seed gives the same data set. ``timing=False``
     records every frame as an experience (a new random action each frame). Experiences of the
     interval still open when the frame budget runs out are dropped.
+
+    ``explore`` says how the random action of an interval is drawn: ``"uniform"`` (default)
+    uniformly over the continuous box ``env.action_space``; ``"representative"`` uniformly among
+    the vertices of ``action_grid`` (the representative actions, e.g. the agent's 5 x 5 grid;
+    standard Q-learning's random selection over its action set A), so each vertex, the exact
+    zero torque included, is chosen with probability 1/|A|. Either way the draw uses the same
+    seeded generator and the action is held until the next update time.
     """
     if frames < 1:
         raise ValueError(f"frames must be >= 1, got {frames}")
     low, high = _box_bounds(env.action_space, "env.action_space")
+    if explore not in EXPLORE_MODES:
+        raise ValueError(f"collect: explore must be one of {EXPLORE_MODES}, got {explore!r}")
+    reps: Optional[np.ndarray] = None
+    if explore == "representative":
+        if action_grid is None:
+            raise ValueError('collect: explore="representative" needs the action_grid whose vertices to draw from')
+        reps = np.asarray(action_grid.vertices, dtype=np.float64).reshape(-1, len(low))
     if timing:
         if state_grid is None:
             raise ValueError("collect: timing=True needs the state_grid the update timing works on")
@@ -244,7 +259,12 @@ def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: bool = 
     try:
         for t in range(frames):
             held = seg.held_action
-            action = held if held is not None else rng.uniform(low, high)
+            if held is not None:
+                action = held
+            elif reps is not None:
+                action = reps[rng.integers(len(reps))].copy()
+            else:
+                action = rng.uniform(low, high)
             next_obs, reward, terminated, truncated, info = env.step(action.astype(np.float32))
             exp = seg.step(obs, action, reward, next_obs, terminated, truncated)
             if info.get("goal_reached"):
@@ -278,7 +298,7 @@ def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: bool = 
         "episodes_goal": n_goal, "episodes_ball_lost": n_lost, "episodes_truncated": n_trunc,
         "goal_frames": int(goal_frames), "episodes_visiting_goal": len(visited),
         "timing": bool(timing), "timeout": int(timeout), "hysteresis": float(hysteresis),
-        "same_vertex": bool(same_vertex), "fire_reasons": reasons,
+        "same_vertex": bool(same_vertex), "fire_reasons": reasons, "explore": explore,
         "env_id": getattr(getattr(env, "spec", None), "id", None),
     }
     if not xs:

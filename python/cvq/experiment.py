@@ -53,7 +53,7 @@ import numpy as np
 
 from cvq import _core
 from cvq.agent import Agent
-from cvq.data import Dataset, collect
+from cvq.data import EXPLORE_MODES, Dataset, collect
 
 __all__ = ["Args", "run", "run_policy", "evaluate_batch", "summarize", "train", "GOAL", "format_table"]
 
@@ -85,6 +85,12 @@ class Args:
     terminate_on_goal=False: the goal frame pays 1 as before and the experience bootstraps, the
     episode goes on with random actions; only losing the ball or the time limit restart it, as with
     a real robot exploring through the goal). Evaluation is the same either way"""
+    explore: str = "uniform"
+    """how collection draws each interval's random action (paper: "action selection during the
+    learning was random"): "uniform" (uniform over the continuous torque box [-1, 1]^2) or
+    "representative" (uniform among the action_num representative actions, the Q-learner's action
+    set A, so the exact zero torque (0, 0) is drawn 1/25 of the time with 5 x 5). Held until the
+    next update time either way; both learners get the same data set; evaluation is unchanged"""
     state_num: Tuple[int, int] = (9, 9)
     """representative states per image axis (paper: 9 x 9)"""
     action_num: Tuple[int, int] = (5, 5)
@@ -398,14 +404,17 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
     t0 = time.perf_counter()
     if args.collect_goal not in COLLECT_GOAL_MODES:
         raise ValueError(f"collect_goal must be one of {COLLECT_GOAL_MODES}, got {args.collect_goal!r}")
+    if args.explore not in EXPLORE_MODES:
+        raise ValueError(f"explore must be one of {EXPLORE_MODES}, got {args.explore!r}")
     env = make_env(args.collect_camera, args.goal_tolerance,
                    start_distance_range=tuple(args.collect_distance),
                    terminate_on_goal=(args.collect_goal == "terminal"))
     probe = make_agent(env, "cvq", args)
     _log(f"[1/5] collecting {args.collect_frames} frames of random exploration "
-         f"({args.collect_camera} camera, goal {args.collect_goal}) ...", quiet)
+         f"({args.collect_camera} camera, goal {args.collect_goal}, {args.explore} actions) ...", quiet)
     data = collect(env, args.collect_frames, seed=args.seed, state_grid=probe.state_grid,
-                   timeout=args.timeout, hysteresis=args.hysteresis, progress=args.progress)
+                   timeout=args.timeout, hysteresis=args.hysteresis, progress=args.progress,
+                   explore=args.explore, action_grid=probe.action_grid)
     goal_tol = goal_tolerance_of(env)
     frames = int(args.eval_frames if args.eval_frames is not None else env.spec.max_episode_steps)
     args = replace(args, eval_frames=frames)
