@@ -20,7 +20,6 @@ frame, so sum and frame-discounted sum differ only by that factor; with
 from __future__ import annotations
 
 import json
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, Optional, Tuple, Union
@@ -28,6 +27,7 @@ from typing import Any, Dict, Optional, Tuple, Union
 import numpy as np
 
 from cvq import _core
+from cvq._persist import open_archive
 
 __all__ = ["Dataset", "Segmenter", "collect", "DATASET_FORMAT", "DATASET_VERSION", "EXPLORE_MODES"]
 
@@ -167,31 +167,12 @@ class Dataset:
     @classmethod
     def load(cls, path: Union[str, Path]) -> "Dataset":
         """Read a file written by :meth:`save`. Raises ValueError for foreign or damaged files."""
-        path = Path(path)
-        try:
-            z = np.load(path, allow_pickle=False)
-        except FileNotFoundError:
-            raise
-        except (zipfile.BadZipFile, ValueError, OSError, EOFError) as e:
-            raise ValueError(f"{path}: not a cvq data set file (.npz): {e}") from None
-        if not isinstance(z, np.lib.npyio.NpzFile):
-            raise ValueError(f"{path}: not a cvq data set file (a bare .npy array, not a .npz archive)")
-        with z:
-            keys = set(z.files)
-            if "format" not in keys or str(z["format"]) != DATASET_FORMAT:
-                raise ValueError(f"{path}: not a cvq data set file (no '{DATASET_FORMAT}' format tag)")
-            version = int(z["version"]) if "version" in keys else -1
-            if version != DATASET_VERSION:
-                raise ValueError(f"{path}: cvq data set format version {version} is not supported "
-                                 f"(this cvq reads version {DATASET_VERSION})")
+        with open_archive(path, DATASET_FORMAT, DATASET_VERSION, "cvq data set") as z:
             need = ["x", "u", "r", "x_next", "terminal", "episode", "meta"]
-            missing = [k for k in need if k not in keys]
+            missing = [k for k in need if k not in z.files]
             if missing:
-                raise ValueError(f"{path}: damaged cvq data set file, missing {missing}")
-            try:
-                arrays = {k: z[k] for k in need}
-            except (zipfile.BadZipFile, ValueError, OSError, EOFError) as e:
-                raise ValueError(f"{path}: damaged cvq data set file: {e}") from None
+                raise ValueError(f"it is missing {missing}")
+            arrays = {k: z[k] for k in need}
         meta = json.loads(str(arrays.pop("meta")))
         return cls(meta=meta, **arrays)
 
