@@ -38,6 +38,21 @@ impl ContinuousQ {
     /// read 2^n x (distinct actions) times rather than 2^n x 2^n.
     fn max_q_of(&self, idx: &[usize], w: &[f64]) -> f64 {
         let t = &self.table;
+        if idx.len() <= 4 {
+            // Up to two axes the plain double sum is cheaper than finding the distinct actions.
+            return idx
+                .iter()
+                .zip(w)
+                .map(|(&i, &wi)| {
+                    let row: f64 = idx
+                        .iter()
+                        .zip(w)
+                        .map(|(&k, &wk)| wk * t.get(i, t.best_of(k)))
+                        .sum();
+                    wi * row
+                })
+                .sum();
+        }
         let mut total = 0.0;
         for (k, &ik) in idx.iter().enumerate() {
             let j = t.best_of(ik);
@@ -169,11 +184,11 @@ impl ContinuousQ {
             Some((ni, nw)) => r + self.table.gamma() * self.max_q_of(ni, nw),
             None => r,
         };
-        let td = target - self.q_of(x, u);
         let alpha = self.table.alpha();
-        // Q_ij <- (1 - a w_i w_j) Q_ij + a w_i w_j (r + gamma maxQ), for every contributing pair.
-        self.table.relax_block(x.0, x.1, u.0, u.1, alpha, target);
-        td
+        // Q_ij <- (1 - a w_i w_j) Q_ij + a w_i w_j (r + gamma maxQ), for every contributing pair;
+        // the same pass reads Q(x, u) before the update (eq. 5) for the TD error.
+        let before = self.table.relax_block(x.0, x.1, u.0, u.1, alpha, target);
+        target - before
     }
 
     /// eq. (5) from contribution values.
@@ -273,6 +288,16 @@ mod tests {
         #[test]
         fn sparse_max_q_matches_dense(seed in any::<u64>(), x in prop::collection::vec(-20.0f64..280.0, 2)) {
             let mut l = paper();
+            random_table(&mut l, seed);
+            prop_assert!((l.max_q(&x).unwrap() - dense_max_q(&l, &x)).abs() < 1e-12);
+        }
+
+        #[test]
+        fn sparse_max_q_matches_dense_in_three_axes(seed in any::<u64>(), x in prop::collection::vec(-0.2f64..1.2, 3)) {
+            // Three axes take the path that gathers each distinct greedy action once.
+            let s = Grid::uniform(&[0.0; 3], &[1.0; 3], &[4, 3, 5]).unwrap();
+            let a = Grid::uniform(&[-1.0], &[1.0], &[3]).unwrap();
+            let mut l = ContinuousQ::new(s, a, 0.2, 0.9, Some(0)).unwrap();
             random_table(&mut l, seed);
             prop_assert!((l.max_q(&x).unwrap() - dense_max_q(&l, &x)).abs() < 1e-12);
         }

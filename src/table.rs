@@ -181,6 +181,9 @@ impl QTable {
 
     /// Moves every Q_ij of a block of rows and columns toward one `target`, each a fraction
     /// `alpha * row_w[i] * col_w[j]` of the way, then repairs the argmax of each row once.
+    /// Returns sum_i row_w[i] sum_j col_w[j] Q_ij from before the move: for contribution values
+    /// that is Q(x, u) of eq. (5), read in the same pass.
+    #[allow(clippy::too_many_arguments)]
     pub fn relax_block(
         &mut self,
         rows: &[usize],
@@ -189,8 +192,9 @@ impl QTable {
         col_w: &[f64],
         alpha: f64,
         target: f64,
-    ) {
+    ) -> f64 {
         let width = self.width();
+        let mut before = 0.0;
         for (&i, &wi) in rows.iter().zip(row_w) {
             if wi == 0.0 {
                 continue;
@@ -198,12 +202,15 @@ impl QTable {
             let b = self.best[i];
             let row = &mut self.q[i * width..(i + 1) * width];
             let mut best_fell = false;
+            let mut row_sum = 0.0;
             for (&j, &wj) in cols.iter().zip(col_w) {
                 let old = row[j];
+                row_sum += wj * old;
                 let new = old + alpha * wi * wj * (target - old);
                 row[j] = new;
                 best_fell |= j == b && new < old;
             }
+            before += wi * row_sum;
             if best_fell {
                 // The best entry may have fallen below another: only a rescan can tell.
                 self.rescan(i);
@@ -218,6 +225,7 @@ impl QTable {
                 self.best[i] = b;
             }
         }
+        before
     }
 
     /// A uniform random action in the action box (the paper explores with random actions).
