@@ -28,10 +28,6 @@ impl ContinuousQ {
         })
     }
 
-    pub fn from_table(table: QTable) -> Self {
-        ContinuousQ { table }
-    }
-
     /// eq. (8) from state contribution values: sum_i sum_j w_i^x w_j^{x*} Q_ij with
     /// w^{x*} = sum_i' w_i'^x e(argmax_j Q_i'j) (eq. 6). w^{x*} has at most 2^n non-zero
     /// entries, often far fewer: each distinct greedy action is gathered once, so the table is

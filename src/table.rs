@@ -454,8 +454,24 @@ pub trait Learner: Sized {
     /// The updates of a batch applied in order; nothing is learned if any row is bad.
     fn update_batch(&mut self, t: Transitions) -> Result<Vec<f64>> {
         let b = t.check(self.table())?;
-        let order: Vec<usize> = (0..b).collect();
-        Ok(self.replay(&t, &order))
+        let mut s = self.scratch();
+        Ok((0..b).map(|k| self.update_row(&mut s, &t, k)).collect())
+    }
+
+    /// Learns transition `k` of a checked batch.
+    fn update_row(&mut self, s: &mut Scratch, t: &Transitions, k: usize) -> f64 {
+        let (n, m) = (
+            self.table().state_grid().ndim(),
+            self.table().action_grid().ndim(),
+        );
+        self.update_with(
+            s,
+            &t.x[k * n..(k + 1) * n],
+            &t.u[k * m..(k + 1) * m],
+            t.r[k],
+            &t.x_next[k * n..(k + 1) * n],
+            t.is_terminal(k),
+        )
     }
 
     /// Offline replay of a fixed data set for `epochs` sweeps, in order or, with
@@ -470,29 +486,6 @@ pub trait Learner: Sized {
     /// that does not change between sweeps.
     fn replay_epochs(&mut self, t: &Transitions, epochs: usize, shuffle: Option<u64>) -> Vec<f64> {
         replay_plain(self, t, epochs, shuffle)
-    }
-
-    /// Unchecked replay of checked transitions in the given order.
-    fn replay(&mut self, t: &Transitions, order: &[usize]) -> Vec<f64> {
-        let (n, m) = (
-            self.table().state_grid().ndim(),
-            self.table().action_grid().ndim(),
-        );
-        let mut s = self.scratch();
-        order
-            .iter()
-            .map(|&k| {
-                let terminal = t.is_terminal(k);
-                self.update_with(
-                    &mut s,
-                    &t.x[k * n..(k + 1) * n],
-                    &t.u[k * m..(k + 1) * m],
-                    t.r[k],
-                    &t.x_next[k * n..(k + 1) * n],
-                    terminal,
-                )
-            })
-            .collect()
     }
 }
 
@@ -529,18 +522,5 @@ pub fn replay_plain<L: Learner>(
     shuffle: Option<u64>,
 ) -> Vec<f64> {
     let mut s = l.scratch();
-    let (n, m) = (
-        l.table().state_grid().ndim(),
-        l.table().action_grid().ndim(),
-    );
-    sweeps(t.r.len(), epochs, shuffle, |k| {
-        l.update_with(
-            &mut s,
-            &t.x[k * n..(k + 1) * n],
-            &t.u[k * m..(k + 1) * m],
-            t.r[k],
-            &t.x_next[k * n..(k + 1) * n],
-            t.is_terminal(k),
-        )
-    })
+    sweeps(t.r.len(), epochs, shuffle, |k| l.update_row(&mut s, t, k))
 }

@@ -25,10 +25,6 @@ impl TabularQ {
         })
     }
 
-    pub fn from_table(table: QTable) -> Self {
-        TabularQ { table }
-    }
-
     fn state_of(&self, x: &[f64]) -> usize {
         self.table.state_grid().nearest(x)
     }
