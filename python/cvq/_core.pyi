@@ -923,3 +923,141 @@ def ground_point(origin: _Vec2, heading: float, distance: float,
 def planar_to_world(heading: float, v: _Vec2) -> tuple[float, float]:
     """A planar vector ``v`` given in a frame whose heading is ``heading`` radians, in world
     axes."""
+
+# ---------------------------------------------------------------------------------------------
+# Refining the state space where the optimal action is discontinuous (the authors' follow-ups):
+# src/refine.rs, wrapped by cvq.refine; the method and how it was chosen: docs/refinement.md.
+# ---------------------------------------------------------------------------------------------
+
+from typing import Any
+
+__all__ += ["discontinuities", "refine_grid", "transfer_table", "cell_counts", "check_refinement"]
+
+def discontinuities(state_grid: Grid, q: ArrayLike, actions: ArrayLike) -> dict[str, NDArray[Any]]:
+    """The discontinuity measure of a learned table.
+
+    For every representative state: its greedy representative action (ties to the lowest
+    index, as the learners) and how decided it is, the gap between its best and second-best
+    Q (infinite with one action). For every pair of neighbouring representative states (an
+    *edge*: one step apart on one axis): how far apart their greedy actions are, and where
+    along the edge the greedy choice switches, the point where eq. (5)'s linear interpolants
+    of the two actions' Q cross.
+
+    Args:
+        state_grid: the table's representative states, ``N`` vertices.
+        q: the table, shape ``(N, M)``.
+        actions: the representative actions, shape ``(M, m)`` (``action_grid.vertices``).
+
+    Returns:
+        ``best`` (N,) int64, ``gap`` (N,) float64, and per edge, axis by axis with lower
+        vertices increasing: ``axis``, ``lower``, ``upper`` (flat vertex indices, ``upper``
+        one step above ``lower`` on ``axis``) int64, ``distance`` float64 in [0, 1] (the
+        Euclidean distance of the two greedy actions, each action axis scaled by the span of
+        the representative actions, over sqrt(m); 0 for the same action) and ``crossing``
+        float64 in [0, 1] (0 at ``lower``, 1 at ``upper``).
+
+    Raises:
+        TypeError: an array is not numeric.
+        ValueError: ``q`` or ``actions`` has the wrong shape or a value that is not finite.
+    """
+
+def refine_grid(
+    state_grid: Grid,
+    q: ArrayLike,
+    actions: ArrayLike,
+    data: ArrayLike,
+    threshold: float,
+    min_experiences: int,
+    max_vertices: int,
+) -> tuple[Grid, dict[str, Any]]:
+    """One round of refinement where the table's greedy action is discontinuous.
+
+    An edge is discontinuous when its two greedy actions differ by ``threshold`` or more (the
+    ``distance`` of :func:`discontinuities`). A vertex whose action differs from both its
+    neighbours along an axis (a *spike*) gets a box of breakpoints on every axis, at the same
+    fraction ``tau`` of each adjacent interval, the smallest ``tau`` in 0.1, 0.15, ..., 0.5
+    for which each cell at the vertex holds ``min_experiences``. Every other discontinuous
+    edge gets a breakpoint at its crossing, clamped to [0.1, 0.9] of its interval and moved
+    towards the middle until its cells' parts hold ``min_experiences``. Spikes go first,
+    larger distances first; an interval receives one breakpoint per round; the grid keeps at
+    most ``max_vertices`` vertices.
+
+    A cell holds the start states that lie in it (each counted once: its contribution values
+    sum to one over that cell's vertices; a point on a breakpoint counts in the cell above).
+    Besides the cells the refinement is for, every cell a breakpoint divides either held fewer
+    than ``min_experiences`` before (outside the data's support) or keeps at least that many
+    in each part: a supported cell is never made thin.
+
+    Args:
+        state_grid: the table's representative states.
+        q: the table, shape ``(N, M)``.
+        actions: the representative actions, shape ``(M, m)``.
+        data: the data set's start states, shape ``(K, n)`` (``(K,)`` when ``n == 1``).
+        threshold: the action distance from which an edge is discontinuous, >= 0.
+        min_experiences: the least data a refined cell holds, >= 1.
+        max_vertices: the most vertices the refined grid may have, >= 1.
+
+    Returns:
+        The refined grid (equal to ``state_grid`` when nothing qualifies) and a report:
+        ``insertions`` (a list of dicts: ``axis``, ``position``, ``fraction`` in its interval,
+        ``cause`` ``"spike"`` with ``vertex`` or ``"edge"`` with ``lower`` and ``upper``, flat
+        indices in ``state_grid``), ``discontinuous_edges`` and ``spikes`` (what the measure
+        found).
+
+    Raises:
+        TypeError: an array is not numeric, or a number has the wrong type.
+        ValueError: a negative or NaN ``threshold``, ``min_experiences < 1``,
+            ``max_vertices < 1``, an empty ``data`` or one of another dimension, a wrong
+            shape or a value that is not finite.
+    """
+
+def transfer_table(old_grid: Grid, q: ArrayLike, new_grid: Grid) -> NDArray[np.float64]:
+    """A table carried to another grid by eq. (5): ``Q'(i', j) = sum_i w_i(x^{i'}) Q_ij``.
+
+    Each new representative state takes the value eq. (5) gives at its position for each
+    representative action (the actions are unchanged). On a vertex that ``old_grid`` has
+    too, the row is copied exactly. Points outside ``old_grid``'s box are clamped to it.
+
+    Args:
+        old_grid: the grid ``q`` was learned on.
+        q: the table, shape ``(N, M)``.
+        new_grid: the grid to carry it to, with the same number of axes.
+
+    Returns:
+        The new table, shape ``(len(new_grid), M)``.
+
+    Raises:
+        TypeError: ``q`` is not numeric.
+        ValueError: ``q`` has the wrong shape or a value that is not finite, or the grids
+            have different numbers of axes (argument ``state_grid``).
+    """
+
+def cell_counts(state_grid: Grid, data: ArrayLike) -> NDArray[np.int64]:
+    """How many of the data's start states each cell of the grid holds.
+
+    The counting :func:`refine_grid` uses: each start state counts once, in the cell whose
+    vertices get its contribution values (a point on a breakpoint in the cell above).
+
+    Args:
+        state_grid: the grid.
+        data: start states, shape ``(K, n)`` (``(K,)`` when ``n == 1``).
+
+    Returns:
+        int64 array of the grid's shape minus one on every axis (one entry per cell).
+
+    Raises:
+        TypeError: ``data`` is not numeric.
+        ValueError: an empty ``data``, one of another dimension, or a value not finite.
+    """
+
+def check_refinement(
+    state_grid: Grid, data: ArrayLike, threshold: float, min_experiences: int, max_vertices: int
+) -> None:
+    """Checks the arguments of :func:`refine_grid` that do not depend on a table.
+
+    Lets a caller reject bad input before any learning starts.
+
+    Raises:
+        TypeError: ``data`` is not numeric, or a number has the wrong type.
+        ValueError: as :func:`refine_grid`.
+    """

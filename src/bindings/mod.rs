@@ -20,6 +20,7 @@ macro_rules! pydoc {
 mod camera;
 mod grid;
 mod learner;
+mod refine;
 mod timing;
 
 impl From<CoreError> for PyErr {
@@ -163,5 +164,6 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     learner::register(m)?;
     timing::register(m)?;
     camera::register(m)?;
+    refine::register(m)?;
     Ok(())
 }

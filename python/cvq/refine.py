@@ -1,0 +1,228 @@
+"""Refining the state space where the optimal action is discontinuous (the authors' follow-ups).
+
+Takeda, Nakamura, Imai, Ogasawara and Asada, "Enhanced continuous valued Q-learning for real
+autonomous robots" (Advanced Robotics, 2000), and "Continuous valued Q-learning method able to
+incrementally refine state space" (IROS 2001): function-approximated Q-learning "potentially
+has a discontinuity problem of optimal actions given a state"; estimate where the discontinuity
+takes place and refine the state space there. This module is that loop over a bare learner
+(:class:`cvq.ContinuousQ` or :class:`cvq.TabularQ`) and a fixed data set; the measure, the
+refinement rule and the table transfer are the Rust core's (``cvq._core.discontinuities``,
+``refine_grid``, ``transfer_table``; their definitions are in ``src/refine.rs`` and
+``docs/refinement.md``, which also records how the settings below were chosen).
+
+Example::
+
+    import cvq
+    from cvq import refine
+
+    learner = cvq.ContinuousQ(cvq.Grid([0, 0], [256, 220], [9, 9]),
+                              cvq.Grid([-1, -1], [1, 1], [5, 5]))
+    refined, history = refine.refine(learner, data)      # data: a cvq.data.Dataset
+    history["grids"][-1].shape, history["sweeps"]        # e.g. (13, 14), [27, 41, 33]
+
+``refine`` returns a new learner on the refined grid; the learner passed in is not changed.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Dict, List, Optional, Tuple, Union
+
+import numpy as np
+from numpy.typing import NDArray
+
+from cvq import _core
+
+__all__ = ["THRESHOLD", "MIN_EXPERIENCES", "ROUNDS", "VERTEX_FACTOR", "Discontinuities",
+           "discontinuities", "refine_grid", "transfer", "fit_until_stable", "refine", "cell_counts"]
+
+THRESHOLD = 0.25
+"""Greedy-action distance (in [0, 1]) from which an edge counts as discontinuous. With the
+paper's 5 x 5 representative actions over [-1, 1]^2, 0.25 is one step on both wheels (or two
+on one wheel): neighbours that merely differ by one step on one wheel (0.18) do not count."""
+MIN_EXPERIENCES = 12
+"""The least number of start states a cell the refinement makes must hold."""
+ROUNDS = 2
+"""Rounds of measure, refine, refit."""
+VERTEX_FACTOR = 4
+"""Without ``max_vertices``, the refined grid keeps at most this many times the vertices of
+the grid it started from."""
+
+Data = Union[Any, Tuple[Any, Any, Any, Any, Any]]
+
+
+def _arrays(data: Data) -> Tuple[np.ndarray, ...]:
+    """``(X, U, R, X_next, terminal)`` of a :class:`cvq.data.Dataset` or such a tuple."""
+    arrays = getattr(data, "arrays", None)
+    if callable(arrays):
+        return tuple(arrays())
+    try:
+        X, U, R, XN, T = data
+    except (TypeError, ValueError):
+        raise ValueError("data: expected a cvq.data.Dataset or a tuple (X, U, R, X_next, terminal)") from None
+    return X, U, R, XN, T
+
+
+def _states(data: Any) -> np.ndarray:
+    """The start states of a data set, or an array of states given as such."""
+    if hasattr(data, "arrays") or (isinstance(data, tuple) and len(data) == 5):
+        data = _arrays(data)[0]
+    return np.asarray(data, dtype=np.float64)
+
+
+def _actions(learner: Any) -> np.ndarray:
+    grid = learner.action_grid
+    return np.asarray(grid.vertices, dtype=np.float64).reshape(len(grid), grid.ndim)
+
+
+def _max_vertices(learner: Any, max_vertices: Optional[int]) -> int:
+    return VERTEX_FACTOR * len(learner.state_grid) if max_vertices is None else max_vertices
+
+
+@dataclass(frozen=True)
+class Discontinuities:
+    """The discontinuity measure of a learned table (``cvq._core.discontinuities``).
+
+    Per representative state (``N``): ``best``, its greedy representative action, and
+    ``gap``, its best minus its second-best Q (how decided it is). Per edge (a pair of
+    neighbouring representative states, one step apart on ``axis``): ``lower``/``upper``
+    (flat vertex indices), ``distance`` between their greedy actions in [0, 1] and
+    ``crossing``, where along the edge the greedy choice switches (0 at ``lower``).
+    """
+
+    best: NDArray[np.int64]
+    gap: NDArray[np.float64]
+    axis: NDArray[np.int64]
+    lower: NDArray[np.int64]
+    upper: NDArray[np.int64]
+    distance: NDArray[np.float64]
+    crossing: NDArray[np.float64]
+
+    def discontinuous(self, threshold: float = THRESHOLD) -> NDArray[np.bool_]:
+        """Which edges count as discontinuous at ``threshold`` (their actions differ by it)."""
+        return (self.distance >= threshold) & (self.distance > 0)
+
+
+def discontinuities(learner: Any) -> Discontinuities:
+    """The discontinuity measure of ``learner``'s table on its representative states."""
+    d = _core.discontinuities(learner.state_grid, learner.q, _actions(learner))
+    return Discontinuities(**d)
+
+
+def refine_grid(learner: Any, data: Any, *, threshold: float = THRESHOLD,
+                min_experiences: int = MIN_EXPERIENCES,
+                max_vertices: Optional[int] = None) -> Tuple[Any, Dict[str, Any]]:
+    """One round of refinement of ``learner``'s state grid where its table is discontinuous.
+
+    ``data``: a :class:`cvq.data.Dataset`, a tuple ``(X, U, R, X_next, terminal)`` or the
+    start states ``X`` themselves, shape ``(K, n)``. Returns the refined grid (the same grid
+    when nothing qualifies) and the report of ``cvq._core.refine_grid`` (inserted breakpoints
+    and their causes, discontinuous edges and spikes found). ``max_vertices`` defaults to
+    ``VERTEX_FACTOR`` times the grid's vertices.
+    """
+    return _core.refine_grid(learner.state_grid, learner.q, _actions(learner), _states(data),
+                             threshold, min_experiences, _max_vertices(learner, max_vertices))
+
+
+def transfer(learner: Any, state_grid: Any) -> Any:
+    """A new learner of ``learner``'s class on ``state_grid``, same representative actions,
+    alpha and gamma, whose table is ``learner``'s carried over by eq. (5) (exact on the
+    vertices both grids share), so that learning continues rather than restarts."""
+    table = _core.transfer_table(learner.state_grid, learner.q, state_grid)
+    new = type(learner)(state_grid, learner.action_grid, alpha=learner.alpha, gamma=learner.gamma)
+    new.q = table
+    return new
+
+
+def fit_until_stable(learner: Any, data: Data, *, max_sweeps: int = 300, patience: int = 5,
+                     shuffle: Optional[int] = None, progress: bool = False,
+                     desc: str = "fit") -> Dict[str, Any]:
+    """Offline replay of a fixed data set until the greedy policy stops changing.
+
+    One sweep is ``learner.fit(..., epochs=1)``, in the recorded order (or, with ``shuffle``,
+    in a permutation seeded by ``shuffle + sweep``); replay stops once ``greedy_indices()``
+    has not changed for ``patience`` sweeps, or after ``max_sweeps``. The rule of
+    :meth:`cvq.Agent.fit`, for a bare learner. Returns ``sweeps``, ``converged``, ``td``
+    (mean |TD error| per sweep) and ``changed`` (states whose best action changed, per sweep).
+    """
+    X, U, R, XN, T = _arrays(data)
+    if max_sweeps < 1 or patience < 1:
+        raise ValueError(f"max_sweeps and patience must be >= 1, got {max_sweeps} and {patience}")
+    prev = np.asarray(learner.greedy_indices())
+    td: List[float] = []
+    changed: List[int] = []
+    stable = 0
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm  # type: ignore[import-untyped]
+        bar = tqdm(total=max_sweeps, desc=desc, unit="sweep", leave=False)
+    try:
+        for sweep in range(max_sweeps):
+            err = learner.fit(X, U, R, XN, T, epochs=1, shuffle=None if shuffle is None else int(shuffle) + sweep)
+            td.append(float(err[-1]))
+            cur = np.asarray(learner.greedy_indices())
+            changed.append(int((cur != prev).sum()))
+            prev = cur
+            stable = stable + 1 if changed[-1] == 0 else 0
+            if bar is not None:
+                bar.update(1)
+            if stable >= patience:
+                break
+    finally:
+        if bar is not None:
+            bar.close()
+    return {"sweeps": len(td), "converged": stable >= patience, "td": td, "changed": changed}
+
+
+def refine(learner: Any, data: Data, *, rounds: int = ROUNDS, threshold: float = THRESHOLD,
+           min_experiences: int = MIN_EXPERIENCES, max_vertices: Optional[int] = None,
+           max_sweeps: int = 300, patience: int = 5, shuffle: Optional[int] = None,
+           progress: bool = False) -> Tuple[Any, Dict[str, Any]]:
+    """Fit, measure, refine, refit on the same data set until no cell qualifies or the budget
+    is spent; return the refined learner and the history.
+
+    Round 0 fits a copy of ``learner`` (:func:`fit_until_stable` with ``max_sweeps``,
+    ``patience`` and ``shuffle``). Each of up to ``rounds`` rounds then measures the table
+    (:func:`discontinuities`), refines the grid (:func:`refine_grid` with ``threshold``,
+    ``min_experiences`` and ``max_vertices``), carries the table over (:func:`transfer`) and
+    refits on the same data. It stops early when a round inserts nothing: no discontinuity, or
+    none that the data support within the vertex budget. ``learner`` itself is not changed.
+
+    The history: ``grids`` (the grid fitted in each round, the first being ``learner``'s),
+    ``rounds`` (per refinement round: ``discontinuous_edges``, ``spikes``, ``insertions``,
+    ``vertices`` after it), ``sweeps`` and ``converged`` (per fit), ``stopped`` (why).
+
+    Raises:
+        ValueError: ``rounds < 0``, or what :func:`refine_grid` rejects (a negative or NaN
+            ``threshold``, ``min_experiences < 1``, an empty data set or one of another
+            dimension), before anything is fitted.
+    """
+    if isinstance(rounds, bool) or not isinstance(rounds, (int, np.integer)) or rounds < 0:
+        raise ValueError(f"rounds: expected a whole number >= 0, got {rounds!r}")
+    X = _states(data)
+    budget = _max_vertices(learner, max_vertices)
+    _core.check_refinement(learner.state_grid, X, threshold, min_experiences, budget)
+    fit_args = dict(max_sweeps=max_sweeps, patience=patience, shuffle=shuffle, progress=progress)
+    current = transfer(learner, learner.state_grid)
+    fits = [fit_until_stable(current, data, desc="fit round 0", **fit_args)]
+    history: Dict[str, Any] = {"grids": [current.state_grid], "rounds": [], "stopped": "rounds spent"}
+    for r in range(rounds):
+        grid, report = refine_grid(current, X, threshold=threshold, min_experiences=min_experiences,
+                                   max_vertices=budget)
+        report["vertices"] = len(grid)
+        history["rounds"].append(report)
+        if not report["insertions"]:
+            history["stopped"] = ("no discontinuity" if report["discontinuous_edges"] == 0 else
+                                  "no discontinuity the data support within the vertex budget")
+            break
+        current = transfer(current, grid)
+        fits.append(fit_until_stable(current, data, desc=f"fit round {r + 1}", **fit_args))
+        history["grids"].append(grid)
+    history["sweeps"] = [f["sweeps"] for f in fits]
+    history["converged"] = [f["converged"] for f in fits]
+    return current, history
+
+
+def cell_counts(state_grid: Any, data: Any) -> NDArray[np.int64]:
+    """How many of the data's start states each cell of ``state_grid`` holds (the support
+    :func:`refine_grid` tests), shaped like the grid's cells."""
+    return _core.cell_counts(state_grid, _states(data))
