@@ -39,7 +39,7 @@ THRESHOLD = 0.25
 """Greedy-action distance (in [0, 1]) from which an edge counts as discontinuous. With the
 paper's 5 x 5 representative actions over [-1, 1]^2, 0.25 is one step on both wheels (or two
 on one wheel): neighbours that merely differ by one step on one wheel (0.18) do not count."""
-MIN_EXPERIENCES = 12
+MIN_EXPERIENCES = 8
 """The least number of start states a cell the refinement makes must hold."""
 ROUNDS = 2
 """Rounds of measure, refine, refit."""
