@@ -1083,14 +1083,12 @@ mod tests {
         (0..old.len()).map(|i| dense[i] * q[i * cols + j]).sum()
     }
 
+    /// 2-5 distinct breakpoints from a grid of 0.05 over [-1, 7].
     fn arb_axis() -> impl Strategy<Value = Vec<f64>> {
-        prop::collection::vec(0.05f64..2.0, 1..5).prop_map(|gaps| {
-            let mut pts = vec![-1.0];
-            for g in gaps {
-                let last = *pts.last().unwrap();
-                pts.push(last + g);
-            }
-            pts
+        prop::collection::btree_set(0u16..160, 2..6).prop_map(|set| {
+            set.into_iter()
+                .map(|i| -1.0 + 0.05 * f64::from(i))
+                .collect()
         })
     }
 

@@ -17,8 +17,10 @@ Example::
 
     learner = cvq.ContinuousQ(cvq.Grid([0, 0], [256, 220], [9, 9]),
                               cvq.Grid([-1, -1], [1, 1], [5, 5]))
-    refined, history = refine.refine(learner, data)      # data: a cvq.data.Dataset
-    history["grids"][-1].shape, history["sweeps"]        # e.g. (13, 14), [27, 41, 33]
+    refined, history = refine.refine(learner, data)   # data: a cvq.data.Dataset
+    refined.state_grid.shape      # the refined grid, e.g. 16 x 15 on BallChase's data
+    history["rounds"][0]          # what the first round found and inserted, and why
+    history["sweeps"]             # replay sweeps of each fit
 
 ``refine`` returns a new learner on the refined grid; the learner passed in is not changed.
 """
