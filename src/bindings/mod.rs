@@ -21,6 +21,7 @@ macro_rules! pydoc {
 mod camera;
 mod grid;
 mod learner;
+mod refine;
 mod timing;
 
 pyo3::create_exception!(
@@ -202,5 +203,6 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     learner::register(m)?;
     timing::register(m)?;
     camera::register(m)?;
+    refine::register(m)?;
     Ok(())
 }
