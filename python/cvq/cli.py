@@ -1,8 +1,11 @@
-"""Command line: ``cvq reproduce [--out DIR] [--seed N] [--quick]`` (also ``python -m cvq``)."""
+"""Command line: ``cvq reproduce [--out DIR] [--seed N] [--quick]`` and ``cvq study --seeds 0-19
+[--quick] [--set KEY=VALUE ...] [--sweep KEY=V1,V2,...] [--workers N] [--ray [ADDRESS]] [--out DIR]
+[--resume] [--figures]`` (also ``python -m cvq``)."""
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -37,8 +40,90 @@ def _positive(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``cvq`` argument parser (subcommand ``reproduce``)."""
+    """The ``cvq`` argument parser (subcommands ``reproduce`` and ``study``)."""
     return _build()[0]
+
+
+_LOCAL_RAY = "<local>"
+
+
+def _add_study(sub) -> argparse.ArgumentParser:
+    from cvq.study import settings_help
+
+    s = sub.add_parser("study", help="the reproduction over many seeds and settings, with confidence intervals",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="Run `cvq reproduce` for every seed and combination of swept settings, on the "
+                                   "local cores (default) or a Ray cluster; keep each run's metrics in "
+                                   "DIR/runs/ as it ends; aggregate them over the seeds (mean, std, 95% t "
+                                   "interval, min, max) into DIR/study.json, a printed table and DIR/study.png.",
+                       epilog="settings (the fields of cvq.experiment.Args):\n" + settings_help())
+    s.add_argument("--seeds", required=True, metavar="SEEDS",
+                   help="seeds to run: a range 0-19, a list 0,3,7 or both 0-9,20-29")
+    s.add_argument("--quick", action="store_true", help="the small settings of `cvq reproduce --quick`")
+    s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a setting for every run, e.g. alpha=0.1 or state_num=11,11 (repeatable)")
+    s.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="a setting taking each value in turn, one group of runs per combination; "
+                        "tuples in parentheses: state_num=(9,9),(11,11) (repeatable)")
+    s.add_argument("--workers", type=_positive, default=None, metavar="N",
+                   help="runs at a time (default: the machine's cores; with --ray ADDRESS, tasks "
+                        "submitted at a time, default all)")
+    s.add_argument("--ray", nargs="?", const=_LOCAL_RAY, default=None, metavar="ADDRESS",
+                   help="run each run as a Ray task on the cluster at ADDRESS (as `ray start --head` "
+                        "prints it), or on a local Ray started for the study without ADDRESS; "
+                        "needs pip install 'cvq[ray]'")
+    s.add_argument("--out", default="runs/study", metavar="DIR", help="output folder (default: runs/study)")
+    s.add_argument("--resume", action="store_true",
+                   help="continue the study in DIR: skip its finished runs, redo damaged or failed ones")
+    s.add_argument("--figures", action="store_true",
+                   help="also write every run's figures 5-9 (to DIR/runs/.../seed-N/)")
+    s.add_argument("--connect-timeout", type=float, default=30.0, metavar="S",
+                   help="seconds to wait for the Ray cluster at ADDRESS (default: 30)")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return s
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def _study(args: argparse.Namespace) -> int:
+    from cvq import study as st
+
+    def fail(msg: str) -> int:
+        print(f"cvq study: error: {msg}", file=sys.stderr)
+        return 2
+
+    ray_address = None if args.ray in (None, _LOCAL_RAY) else args.ray
+    signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: clean up as on Ctrl-C
+    try:
+        spec = st.Study.parse(args.seeds, quick=args.quick, sets=args.set, sweeps=args.sweep, figures=args.figures)
+        if not args.connect_timeout > 0:
+            raise st.StudyError(f"--connect-timeout must be > 0, got {args.connect_timeout}")
+        t0 = time.perf_counter()
+        result = st.run_study(spec, args.out, workers=args.workers, ray=args.ray is not None,
+                              ray_address=ray_address, resume=args.resume, progress=not args.no_progress,
+                              connect_timeout=args.connect_timeout)
+    except st.StudyError as e:
+        code = fail(str(e))
+        if "answered within" in str(e):  # a thread is still waiting inside ray.init: do not wait for it
+            sys.stderr.flush()
+            os._exit(code)
+        return code
+    except KeyboardInterrupt:
+        print(f"cvq study: interrupted; the finished runs are kept in {Path(args.out) / 'runs'} "
+              f"(continue with --resume)", file=sys.stderr)
+        return 130
+    except OSError as e:  # e.g. the disk filled up mid-study
+        print(f"cvq study: error: {e}", file=sys.stderr)
+        return 1
+    print(st.format_table(result))
+    out = Path(args.out).resolve()
+    n_ok = sum(len(g["seeds"]) for g in result["groups"])
+    failed = f", {len(result['failed'])} failed (errors in study.json)" if result["failed"] else ""
+    print(f"\ncvq study: {n_ok} runs ({result['execution']['runs_resumed']} resumed){failed} in "
+          f"{time.perf_counter() - t0:.0f} s; wrote {out / 'study.json'}, {out / 'study.png'} and {out / 'runs'}/")
+    return 1 if result["failed"] else 0
 
 
 def _build() -> "tuple[argparse.ArgumentParser, argparse.ArgumentParser]":
@@ -64,6 +149,7 @@ def _build() -> "tuple[argparse.ArgumentParser, argparse.ArgumentParser]":
                         "(uniform) or uniform among the 5 x 5 representative actions "
                         "(representative); default: the experiment's default (uniform)")
     r.add_argument("--no-progress", action="store_true", help="no progress bars")
+    _add_study(sub)
     return p, r
 
 
@@ -86,6 +172,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     if args.command is None:
         parser.print_help(sys.stderr)
         return 2
+    if args.command == "study":
+        return _study(args)
     if args.command == "reproduce":
         out = _check_out(sub, args.out)
         from cvq.experiment import Args, run

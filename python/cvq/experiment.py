@@ -135,6 +135,8 @@ class Args:
     """figure 9: sideways speed (m/s, to the robot's right) given to the ball at fig9_push_frame"""
     progress: bool = True
     """show progress bars"""
+    figures: bool = True
+    """write figures 5-9; False skips the figure stage (``cvq study`` runs, unless ``--figures``)"""
 
     @classmethod
     def quick(cls, **kw) -> "Args":
@@ -465,23 +467,24 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
     times["batch_s"] = time.perf_counter() - t0
 
     # 5. figures ---------------------------------------------------------------------------
-    t0 = time.perf_counter()
-    _log("[5/5] figures ...", quiet)
     figs = {}
-    figs["fig5"] = plots.centroid_distribution(data, agents["cvq"].state_grid, out / "fig5_centroids.png")
-    figs["fig6"] = plots.action_distribution(data, agents["cvq"].action_grid, out / "fig6_actions.png")
-    figs["fig7"] = plots.step_response_error(step, goal_tol, out / "fig7_step_response.png", fps=env_fps)
-    figs["fig8"] = plots.motor_commands(step, out / "fig8_motor_commands.png", fps=env_fps)
-    fenv = make_env("render", args.goal_tolerance, render_mode="rgb_array")
-    push_v = fig9_push_velocity(args)
-    capture = fig9_capture_frames(args)
-    fig9_run = run_policy(fenv, agents["cvq"], seed=args.seed, distance=args.fig9_distance,
-                          bearing=0.7 * max_bearing, frames=args.fig9_frames, goal_tolerance=goal_tol,
-                          push=(args.fig9_push_frame, push_v), capture=capture, third_person=True)
-    fenv.close()
-    figs["fig9"] = plots.chase_strip(fig9_run, out / "fig9_chase.png", fps=env_fps,
-                                     push_frame=args.fig9_push_frame)
-    times["figures_s"] = time.perf_counter() - t0
+    if args.figures:
+        t0 = time.perf_counter()
+        _log("[5/5] figures ...", quiet)
+        figs["fig5"] = plots.centroid_distribution(data, agents["cvq"].state_grid, out / "fig5_centroids.png")
+        figs["fig6"] = plots.action_distribution(data, agents["cvq"].action_grid, out / "fig6_actions.png")
+        figs["fig7"] = plots.step_response_error(step, goal_tol, out / "fig7_step_response.png", fps=env_fps)
+        figs["fig8"] = plots.motor_commands(step, out / "fig8_motor_commands.png", fps=env_fps)
+        fenv = make_env("render", args.goal_tolerance, render_mode="rgb_array")
+        push_v = fig9_push_velocity(args)
+        capture = fig9_capture_frames(args)
+        fig9_run = run_policy(fenv, agents["cvq"], seed=args.seed, distance=args.fig9_distance,
+                              bearing=0.7 * max_bearing, frames=args.fig9_frames, goal_tolerance=goal_tol,
+                              push=(args.fig9_push_frame, push_v), capture=capture, third_person=True)
+        fenv.close()
+        figs["fig9"] = plots.chase_strip(fig9_run, out / "fig9_chase.png", fps=env_fps,
+                                         push_frame=args.fig9_push_frame)
+        times["figures_s"] = time.perf_counter() - t0
     times["total_s"] = time.perf_counter() - t_all
 
     metrics: Dict[str, Any] = {}

@@ -1,0 +1,486 @@
+"""`cvq study`: parsing and validation, statistics, the pool and Ray backends giving the same
+results, per-run files, resume, failures, Ctrl-C and bad input (tiny runs: a few seconds each)."""
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cvq import cli
+from cvq.study import (STUDY_METRICS, RunSpec, Study, StudyError, aggregate_runs, format_table, load_run,
+                       mean_interval, parse_seeds, parse_setting, parse_sweep, pool_results, ray_results,
+                       run_study, t_quantile, write_atomic)
+
+# A run of a few seconds: 3000 frames, 10 sweeps, 3 analytic starts of 40 frames.
+TINY = ["collect_frames=3000", "max_sweeps=10", "batch_starts=3", "batch_camera=analytic", "eval_frames=40",
+        "fig9_frames=20", "fig9_push_frame=10"]
+TINY_CLI = [a for kv in TINY for a in ("--set", kv)]
+
+
+def tiny(seeds="0-3", sweeps=(), figures=False, extra=()):
+    return Study.parse(seeds, sets=TINY + list(extra), sweeps=sweeps, figures=figures)
+
+
+def _cli(*args, env=None, timeout=300):
+    return subprocess.run([sys.executable, "-m", "cvq", "study", *args], capture_output=True, text=True,
+                          timeout=timeout, env=env)
+
+
+def _without_execution(result):
+    return {k: v for k, v in result.items() if k != "execution"}
+
+
+# ----------------------------------------------------------------------------------------
+# parsing
+# ----------------------------------------------------------------------------------------
+@pytest.mark.parametrize("text, seeds", [("0-19", list(range(20))), ("7", [7]), ("0,2,5", [0, 2, 5]),
+                                         ("0-2,10-11", [0, 1, 2, 10, 11]), (" 3 , 1 ", [3, 1])])
+def test_parse_seeds(text, seeds):
+    assert parse_seeds(text) == seeds
+
+
+@pytest.mark.parametrize("text, needle", [("5-3", "runs backwards"), ("a-b", "neither a seed nor a range"),
+                                          ("-1", "non-negative"), ("0-5,3", "seed 3 appears twice"),
+                                          ("1,1", "appears twice"), ("", "neither"), ("0-", "neither"),
+                                          ("3000000000", "2^31-1"), ("1.5", "neither")])
+def test_parse_seeds_rejects(text, needle):
+    with pytest.raises(StudyError, match=re.escape(needle)):
+        parse_seeds(text)
+
+
+@pytest.mark.parametrize("text, key, value", [
+    ("alpha=0.1", "alpha", 0.1), ("collect_frames=400_000", "collect_frames", 400000),
+    ("shuffle=true", "shuffle", True), ("shuffle=0", "shuffle", False),
+    ("goal_tolerance=None", "goal_tolerance", None), ("goal_tolerance=8", "goal_tolerance", 8.0),
+    ("eval_frames=100", "eval_frames", 100), ("state_num=11,11", "state_num", (11, 11)),
+    ("state_num=(7, 9)", "state_num", (7, 9)), ("collect_distance=0.5,2", "collect_distance", (0.5, 2.0)),
+    ("batch_camera=render", "batch_camera", "render"), ("explore=representative", "explore", "representative"),
+])
+def test_parse_setting_by_field_type(text, key, value):
+    k, v = parse_setting(text)
+    assert (k, v) == (key, value) and type(v) is type(value)
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("alhpa=0.1", "unknown setting 'alhpa' (did you mean alpha?)"), ("bogus=1", "unknown setting"),
+    ("alpha=abc", "alpha must be a number"), ("alpha=nan", "finite"), ("collect_frames=1.5", "must be an integer"),
+    ("shuffle=maybe", "true or false"), ("state_num=9", "takes 2 values"), ("state_num=9,9,9", "takes 2 values"),
+    ("state_num=9,x", "must be an integer"), ("batch_camera=fisheye", "must be one of"),
+    ("eval_frames=many", "must be an integer"), ("seed=3", "set by the study (--seeds)"),
+    ("out=/tmp/x", "set by the study"), ("workers=4", "set by the study"), ("figures=true", "--figures"),
+    ("alpha", "KEY=VALUE"), ("=3", "KEY=VALUE"),
+])
+def test_parse_setting_rejects(text, needle):
+    with pytest.raises(StudyError) as e:
+        parse_setting(text)
+    assert needle in str(e.value) and "\n" not in str(e.value)
+
+
+def test_parse_sweep():
+    assert parse_sweep("alpha=0.1,0.2") == ("alpha", [0.1, 0.2])
+    assert parse_sweep("state_num=(9,9),(11, 11)") == ("state_num", [(9, 9), (11, 11)])
+    assert parse_sweep("goal_tolerance=None,5") == ("goal_tolerance", [None, 5.0])
+    for text, needle in [("alpha=0.1,0.1", "appears twice"), ("state_num=9,9", "in parentheses"),
+                         ("alpha=0.1,x", "must be a number"), ("seed=1,2", "set by the study")]:
+        with pytest.raises(StudyError, match=needle):
+            parse_sweep(text)
+
+
+def test_study_groups_and_runs():
+    s = Study.parse("3,1", sets=["alpha=0.1"], sweeps=["gamma=0.8,0.9", "state_num=(9,9),(11,11)"])
+    labels = [label for label, _ in s.groups()]
+    assert labels == ["gamma=0.8,state_num=9x9", "gamma=0.8,state_num=11x11",
+                      "gamma=0.9,state_num=9x9", "gamma=0.9,state_num=11x11"]
+    runs = s.runs()
+    assert len(runs) == 8 and runs[0].id == "gamma=0.8,state_num=9x9/seed-3" and runs[1].seed == 1
+    assert runs[-1].settings == {"alpha": 0.1, "gamma": 0.9, "state_num": (11, 11)}
+    cfg = s.config(s.groups()[1][1])
+    assert cfg["alpha"] == 0.1 and cfg["gamma"] == 0.8 and cfg["state_num"] == [11, 11]
+    assert not set(cfg) & {"seed", "out", "workers", "progress", "figures"}
+    assert Study.parse("0").runs()[0].id == "seed-0"
+    quick = Study.parse("0", quick=True)
+    assert quick.config({})["collect_frames"] == 120_000 and quick.config({})["batch_camera"] == "analytic"
+
+
+def test_study_rejects_from_python():
+    with pytest.raises(StudyError, match="both"):
+        Study.parse("0", sets=["alpha=0.1"], sweeps=["alpha=0.2,0.3"])
+    with pytest.raises(StudyError, match="set twice"):
+        Study.parse("0", sets=["alpha=0.1", "alpha=0.2"])
+    with pytest.raises(StudyError, match="alpha must be of type float"):
+        Study([0], settings={"alpha": "0.1"})
+    with pytest.raises(StudyError, match="takes 2 values"):
+        Study([0], sweep={"state_num": [(9, 9), (9, 9, 9)]})
+    with pytest.raises(StudyError, match="appears twice"):
+        Study([0, 0])
+    with pytest.raises(StudyError, match="no seeds"):
+        Study([])
+    with pytest.raises(StudyError, match="integers from 0"):
+        Study([-1])
+
+
+# ----------------------------------------------------------------------------------------
+# statistics
+# ----------------------------------------------------------------------------------------
+def test_t_quantile_matches_the_table():
+    # Student t 0.975 quantiles (any statistics table; scipy.stats.t.ppf(0.975, df))
+    for df, q in [(1, 12.706204736), (2, 4.302652730), (3, 3.182446305), (9, 2.262157163),
+                  (19, 2.093024054), (30, 2.042272456), (1000, 1.962339081)]:
+        assert t_quantile(0.975, df) == pytest.approx(q, abs=1e-7)
+    assert t_quantile(0.5, 7) == pytest.approx(0.0, abs=1e-12)
+    assert t_quantile(0.025, 19) == pytest.approx(-2.093024054, abs=1e-7)
+    with pytest.raises(ValueError):
+        t_quantile(1.0, 3)
+
+
+def test_mean_interval():
+    s = mean_interval([1.0, 2.0, 3.0, 4.0])
+    half = 3.182446305 * np.std([1, 2, 3, 4], ddof=1) / 2
+    assert s["n"] == 4 and s["mean"] == 2.5 and s["min"] == 1.0 and s["max"] == 4.0
+    assert s["std"] == pytest.approx(np.std([1, 2, 3, 4], ddof=1))
+    assert s["ci95"] == pytest.approx([2.5 - half, 2.5 + half])
+    clipped = mean_interval([0.0, 0.0, 0.1], (0.0, 1.0))
+    assert clipped["ci95"][0] == 0.0 and 0.1 < clipped["ci95"][1] < 1.0
+    one = mean_interval([0.3])
+    assert one["std"] is None and one["ci95"] is None and one["mean"] == 0.3
+    assert mean_interval([])["mean"] is None
+
+
+def _fake_metrics(x):
+    method = {"success_rate": x, "final_error_px": 10 * x if x > 0 else None, "jerk": x / 100,
+              "ball_lost_rate": 1 - x, "time_to_goal_s": None, "sweeps": 3}
+    return {"cvq": method, "tabular": dict(method, success_rate=x / 2), "cvq_refined": dict(method),
+            "dataset": {"size": 5}, "config": {"seed": 0}, "runtime_s": {"total_s": 1.0}}
+
+
+def test_aggregate_every_method_the_metrics_hold():
+    runs = [{"metrics": _fake_metrics(x)} for x in (0.0, 0.5, 1.0)]
+    agg = aggregate_runs(runs)
+    assert list(agg) == ["cvq", "tabular", "cvq_refined"]
+    assert set(agg["cvq"]) == set(STUDY_METRICS)
+    assert agg["tabular"]["success_rate"]["mean"] == pytest.approx(0.25)
+    assert agg["cvq"]["final_error_px"]["n"] == 2 and agg["cvq"]["final_error_px"]["values"] == [None, 5.0, 10.0]
+    assert agg["cvq"]["time_to_goal_s"]["n"] == 0
+    assert agg["cvq"]["ball_lost_rate"]["ci95"][1] <= 1.0
+
+
+# ----------------------------------------------------------------------------------------
+# files
+# ----------------------------------------------------------------------------------------
+def test_write_atomic_leaves_no_temporary(tmp_path):
+    p = tmp_path / "a" / "x.json"
+    write_atomic(p, b"first")
+    write_atomic(p, b"second")
+    assert p.read_bytes() == b"second" and [f.name for f in p.parent.iterdir()] == ["x.json"]
+
+
+def test_load_run_trusts_only_whole_matching_files(tmp_path):
+    spec = RunSpec(id="seed-4", group="", seed=4, quick=False, settings={}, figures=False)
+    good = {"format": "cvq-study-run", "version": 1, "run": "seed-4", "group": "", "seed": 4,
+            "config": {"alpha": 0.2}, "status": "ok", "metrics": _fake_metrics(0.5)}
+    p = tmp_path / "seed-4.json"
+    text = json.dumps(good)
+    p.write_text(text)
+    assert load_run(p, spec, {"alpha": 0.2}) == good
+    assert load_run(p, spec, {"alpha": 0.3}) is None  # other settings
+    for bad in (text[: len(text) // 2], "", "[]", "\x00\xff",
+                json.dumps(dict(good, seed=5)), json.dumps(dict(good, status="failed")),
+                json.dumps(dict(good, metrics={"dataset": {}})), json.dumps(dict(good, format="other"))):
+        p.write_text(bad)
+        assert load_run(p, spec, {"alpha": 0.2}) is None, bad[:40]
+    assert load_run(tmp_path / "missing.json", spec, {}) is None
+
+
+# ----------------------------------------------------------------------------------------
+# whole studies (tiny runs)
+# ----------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def pool_study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pool")
+    result = run_study(tiny("0-3"), out, workers=2, progress=False)
+    return out, result
+
+
+def test_pool_study_files(pool_study):
+    out, result = pool_study
+    assert result == json.loads((out / "study.json").read_text())
+    assert result["status"] == "complete" and result["failed"] == []
+    assert sorted(p.name for p in (out / "runs").iterdir()) == [f"seed-{s}.json" for s in range(4)]
+    assert (out / "study.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.rglob("fig*.png"))  # no --figures: the runs write none
+    for s in range(4):
+        run = json.loads((out / "runs" / f"seed-{s}.json").read_text())
+        assert run["status"] == "ok" and run["seed"] == s and run["metrics"]["config"]["seed"] == s
+        assert run["metrics"]["config"]["workers"] == 1 and run["metrics"]["config"]["figures"] is False
+        assert run["metrics"]["figures"] == {}
+
+
+def test_pool_study_aggregates_the_run_files(pool_study):
+    out, result = pool_study
+    runs = [json.loads((out / "runs" / f"seed-{s}.json").read_text())["metrics"] for s in range(4)]
+    (group,) = result["groups"]
+    assert group["seeds"] == [0, 1, 2, 3]
+    for method in ("cvq", "tabular"):
+        for key in ("success_rate", "jerk", "ball_lost_rate", "sweeps"):
+            vals = [r[method][key] for r in runs]
+            st = group["methods"][method][key]
+            assert st["values"] == vals
+            assert st["mean"] == pytest.approx(np.mean(vals)) and st["std"] == pytest.approx(np.std(vals, ddof=1))
+            assert st["min"] == min(vals) and st["max"] == max(vals)
+            lo, hi = st["ci95"]
+            assert lo <= st["mean"] <= hi
+    table = format_table(result)
+    assert "cvq" in table and "tabular" in table and "95% CI (t)" in table
+
+
+def test_a_study_run_is_the_reproduce_run(pool_study, tmp_path):
+    """The study calls experiment.run: its run file holds what `run` itself returns for the seed."""
+    from cvq.experiment import Args, run
+
+    out, _ = pool_study
+    stored = json.loads((out / "runs" / "seed-2.json").read_text())["metrics"]
+    kw = dict(parse_setting(t) for t in TINY)
+    direct = json.loads(json.dumps(run(Args(out=str(tmp_path), seed=2, workers=1, progress=False,
+                                            figures=False, **kw), quiet=True)))
+    for m in (stored, direct):
+        m.pop("runtime_s")
+        m["config"].pop("out")
+    assert stored == direct
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    ray = pytest.importorskip("ray")
+    # address="local": a Ray of its own, even when a cluster (`ray start --head`) runs on this machine
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_ray_gives_the_same_study(pool_study, local_ray, tmp_path):
+    out, result = pool_study
+    ray_result = run_study(tiny("0-3"), tmp_path, ray=True, progress=False)
+    assert ray_result["execution"]["backend"] == "ray" and result["execution"]["backend"] == "pool"
+    assert _without_execution(ray_result) == _without_execution(result)
+    for s in range(4):
+        a = json.loads((out / "runs" / f"seed-{s}.json").read_text())
+        b = json.loads((tmp_path / "runs" / f"seed-{s}.json").read_text())
+        a["metrics"].pop("runtime_s"), b["metrics"].pop("runtime_s")
+        assert a == b
+
+
+def _crash_on_seed_1(job):
+    if job["seed"] == 1:
+        os._exit(3)  # a hard crash: no exception, no result
+    return {"status": "ok", "metrics": {"seed": job["seed"]}}
+
+
+def _specs(n):
+    return [RunSpec(id=f"seed-{s}", group="", seed=s, quick=False, settings={}, figures=False) for s in range(n)]
+
+
+def test_pool_crashed_worker_fails_its_run_only():
+    """One worker: the runs after the crash go on in a new one."""
+    got = {spec.seed: res for spec, res in pool_results(_specs(4), 1, target=_crash_on_seed_1)}
+    assert [got[s]["status"] for s in range(4)] == ["ok", "failed", "ok", "ok"]
+    assert got[3]["metrics"] == {"seed": 3} and "exit code 3" in got[1]["error"]
+
+
+def test_ray_crashed_worker_fails_its_run_only(local_ray):
+    from ray import cloudpickle  # Ray's own copy pickles its tasks
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # Ray's workers cannot import tests/
+    try:
+        got = {spec.seed: res for spec, res in ray_results(_specs(3), target=_crash_on_seed_1)}
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    assert got[0]["status"] == "ok" and got[2]["status"] == "ok", got
+    assert got[1]["status"] == "failed" and "Ray task failed" in got[1]["error"]
+
+
+def test_failed_runs_are_reported_and_the_others_go_on(tmp_path):
+    """alpha=5 is refused by the learner: that group fails with its error, the other group runs,
+    with its figures (--figures), and the CLI exits 1."""
+    p = _cli("--seeds", "0", *TINY_CLI, "--sweep", "alpha=0.2,5", "--figures", "--out", str(tmp_path),
+             "--no-progress")
+    assert p.returncode == 1, p.stderr
+    result = json.loads((tmp_path / "study.json").read_text())
+    ok, bad = result["groups"]
+    assert ok["label"] == "alpha=0.2" and ok["seeds"] == [0] and ok["failed_seeds"] == []
+    assert bad["label"] == "alpha=5.0" and bad["seeds"] == [] and bad["failed_seeds"] == [0]
+    (failure,) = result["failed"]
+    assert failure["run"] == "alpha=5.0/seed-0" and "learning rate" in failure["error"]
+    assert "ValueError" in failure["error"] and "Traceback" in failure["traceback"]
+    assert not (tmp_path / "runs" / "alpha=5.0" / "seed-0.json").exists()
+    figs = sorted(f.name for f in (tmp_path / "runs" / "alpha=0.2" / "seed-0").iterdir())
+    assert figs == ["fig5_centroids.png", "fig6_actions.png", "fig7_step_response.png",
+                    "fig8_motor_commands.png", "fig9_chase.png"]
+    assert "1 failed" in p.stdout and str(tmp_path.resolve() / "study.json") in p.stdout
+
+
+def _children(pid):
+    psutil = pytest.importorskip("psutil")
+    return psutil.Process(pid).children(recursive=True)
+
+
+def _interrupt_after(proc, out, n_files, sig, deadline_s=240):
+    t0 = time.monotonic()
+    while len(list((out / "runs").glob("seed-*.json"))) < n_files:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() - t0 < deadline_s
+        time.sleep(0.1)
+    kids = _children(proc.pid)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    return kids, err
+
+
+def _start(args):
+    # SIGINT is ignored in processes started in the background by a shell: give the child the default
+    return subprocess.Popen([sys.executable, "-m", "cvq", "study", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+@pytest.mark.parametrize("backend", [[], ["--ray"]], ids=["pool", "ray"])
+def test_ctrl_c_keeps_finished_runs_and_resume_redoes_only_the_rest(tmp_path, backend):
+    if backend:
+        pytest.importorskip("ray")
+    args = ["--seeds", "0-4", *TINY_CLI, "--workers", "1", "--out", str(tmp_path), "--no-progress", *backend]
+    proc = _start(args)
+    kids, err = _interrupt_after(proc, tmp_path, 2, signal.SIGINT)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "--resume" in err and "Traceback" not in err
+    time.sleep(1)
+    assert not [k for k in kids if k.is_running() and k.status() != "zombie"], "workers left running"
+    assert json.loads((tmp_path / "study.json").read_text())["status"] == "interrupted"
+    kept = sorted(tmp_path.glob("runs/seed-*.json"))
+    assert 2 <= len(kept) < 5 and not list(tmp_path.rglob("*.tmp"))
+    for f in kept:
+        assert json.loads(f.read_text())["status"] == "ok"
+    kept[0].write_text(kept[0].read_text()[:100])  # a damaged file: redone, not trusted
+    p = _cli(*(args[:-len(backend)] if backend else args), "--resume")  # resumed on the pool
+    assert p.returncode == 0, p.stderr
+    result = json.loads((tmp_path / "study.json").read_text())
+    assert result["status"] == "complete" and result["execution"]["runs_resumed"] == len(kept) - 1
+    assert result["groups"][0]["seeds"] == [0, 1, 2, 3, 4]
+    assert json.loads(kept[0].read_text())["status"] == "ok"
+
+
+# ----------------------------------------------------------------------------------------
+# bad input: a one-line message, exit code 2, nothing written
+# ----------------------------------------------------------------------------------------
+def _main(capsys, *args):
+    code = cli.main(["study", *args])
+    return code, capsys.readouterr()
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--seeds", "5-3"], "runs backwards"), (["--seeds", "a-b"], "neither a seed nor a range"),
+    (["--seeds", "-1"], "non-negative"), (["--seeds", "0-3,2"], "seed 2 appears twice"),
+    (["--seeds", "0", "--set", "alhpa=0.1"], "unknown setting 'alhpa'"),
+    (["--seeds", "0", "--set", "alpha=fast"], "alpha must be a number"),
+    (["--seeds", "0", "--set", "collect_frames=1e9x"], "must be an integer"),
+    (["--seeds", "0", "--sweep", "state_num=9,11"], "in parentheses"),
+    (["--seeds", "0", "--set", "seed=2"], "--seeds"),
+    (["--seeds", "0", "--ray", "127.0.0.1"], "HOST:PORT"),
+])
+def test_cli_bad_input(tmp_path, capsys, args, needle):
+    out = tmp_path / "study"
+    code, cap = _main(capsys, *args, "--out", str(out))
+    assert code == 2
+    assert needle in cap.err and cap.err.startswith("cvq study: error: ") and cap.err.count("\n") == 1, cap.err
+    assert not out.exists() and cap.out == ""
+
+
+def test_cli_unwritable_out(tmp_path, capsys):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    for out in (f, f / "sub", Path("/proc/cvq-cannot-write-here")):
+        code, cap = _main(capsys, "--seeds", "0", "--out", str(out))
+        assert code == 2 and "--out" in cap.err and cap.err.count("\n") == 1, cap.err
+    assert f.read_text() == "x"
+
+
+def test_cli_refuses_a_folder_of_another_study(pool_study, tmp_path, capsys):
+    src, _ = pool_study
+    out = tmp_path / "copy"
+    shutil.copytree(src, out)
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+    code, cap = _main(capsys, "--seeds", "0-3", *TINY_CLI, "--set", "alpha=0.1", "--out", str(out), "--resume")
+    assert code == 2 and "other settings" in cap.err and "alpha" in cap.err and "0.1 here" in cap.err, cap.err
+    code, cap = _main(capsys, "--seeds", "0-3", *TINY_CLI, "--quick", "--out", str(out), "--resume")
+    assert code == 2 and "quick: false there, true here" in cap.err, cap.err
+    code, cap = _main(capsys, "--seeds", "0-3", *TINY_CLI, "--out", str(out))  # no --resume
+    assert code == 2 and "already holds a study" in cap.err and "--resume" in cap.err
+    # study.json lost: the run files still tell their settings
+    (out / "study.json").unlink()
+    before.pop(out / "study.json")
+    code, cap = _main(capsys, "--seeds", "0-3", *TINY_CLI, "--set", "alpha=0.1", "--out", str(out), "--resume")
+    assert code == 2 and "seed-0.json was run with other settings" in cap.err, cap.err
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before
+
+
+def test_cli_resume_of_a_finished_study_runs_nothing(pool_study, tmp_path, capsys):
+    src, result = pool_study
+    out = tmp_path / "copy"
+    shutil.copytree(src, out)
+    code, cap = _main(capsys, "--seeds", "0-3", *TINY_CLI, "--out", str(out), "--resume", "--no-progress")
+    assert code == 0, cap.err
+    again = json.loads((out / "study.json").read_text())
+    assert again["execution"]["runs_resumed"] == 4 and _without_execution(again) == _without_execution(result)
+    assert "4 runs (4 resumed)" in cap.out
+
+
+def test_cli_ray_address_that_does_not_answer(tmp_path):
+    out = tmp_path / "study"
+    with socket.socket() as s:  # a closed port: refused at once
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    t0 = time.monotonic()
+    p = _cli("--seeds", "0", "--ray", f"127.0.0.1:{port}", "--out", str(out))
+    assert p.returncode == 2 and "no Ray cluster answers there" in p.stderr, p.stderr
+    # a port that accepts connections but never speaks: reported after --connect-timeout
+    silent = socket.socket()
+    silent.bind(("127.0.0.1", 0))
+    silent.listen(8)
+    try:
+        p = _cli("--seeds", "0", "--ray", f"127.0.0.1:{silent.getsockname()[1]}", "--connect-timeout", "2",
+                 "--out", str(out), timeout=60)
+    finally:
+        silent.close()
+    assert p.returncode == 2 and "no Ray cluster answered within 2 s" in p.stderr, p.stderr
+    assert p.stderr.strip().count("\n") <= 1 and "Traceback" not in p.stderr
+    assert not out.exists() and time.monotonic() - t0 < 50
+
+
+def test_cli_ray_not_installed(tmp_path):
+    """Without Ray, --ray says how to install it (a stand-in `ray` package that fails to import)."""
+    fake = tmp_path / "noray" / "ray"
+    fake.mkdir(parents=True)
+    (fake / "__init__.py").write_text("raise ImportError('No module named ray')\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(fake.parent), os.environ.get("PYTHONPATH", "")]))
+    out = tmp_path / "study"
+    p = _cli("--seeds", "0", "--ray", "--out", str(out), env=env)
+    assert p.returncode == 2 and "pip install 'cvq[ray]'" in p.stderr, p.stderr
+    assert not out.exists()
+
+
+def test_sigterm_stops_the_workers_too(tmp_path):
+    """A batch system's SIGTERM is a Ctrl-C: the workers are stopped, the finished runs kept."""
+    proc = _start(["--seeds", "0-4", *TINY_CLI, "--workers", "2", "--out", str(tmp_path), "--no-progress"])
+    kids, err = _interrupt_after(proc, tmp_path, 1, signal.SIGTERM)
+    assert proc.returncode == 130 and "interrupted" in err, err
+    time.sleep(1)
+    assert kids and not [k for k in kids if k.is_running() and k.status() != "zombie"], "workers left running"
+    assert json.loads((tmp_path / "study.json").read_text())["status"] == "interrupted"
