@@ -71,7 +71,7 @@ import time
 import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import (Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple, Union, get_args, get_origin,
+from typing import (Any, Callable, Dict, Generator, List, Optional, Sequence, Tuple, Union, get_args, get_origin,
                     get_type_hints)
 
 from cvq.experiment import COLLECT_GOAL_MODES, Args
@@ -92,6 +92,10 @@ STUDY_METRICS: Dict[str, Tuple[float, float]] = {
 FIGURE_METRICS = ("success_rate", "final_error_px", "jerk", "ball_lost_rate")
 MAX_SEED = 2**31 - 1
 CONNECT_TIMEOUT_S = 30.0
+
+
+Results = Generator[Tuple["RunSpec", Dict[str, Any]], None, None]
+"""What a backend yields: (run, result) as each run ends; closing it cancels the rest."""
 
 
 class StudyError(ValueError):
@@ -465,7 +469,7 @@ def _worker(target: Callable[[Dict[str, Any]], Dict[str, Any]], conn) -> None:
 # backends: each yields (spec, result) as runs finish, and cancels the rest when closed
 # ----------------------------------------------------------------------------------------
 def pool_results(specs: Sequence[RunSpec], workers: int,
-                 target: Callable[[Dict[str, Any]], Dict[str, Any]] = execute) -> Iterator[Tuple[RunSpec, Dict]]:
+                 target: Callable[[Dict[str, Any]], Dict[str, Any]] = execute) -> Results:
     """The local backend: ``workers`` ``spawn`` processes, each running one run at a time (the
     imports are paid once per worker, not per run). A worker that dies (even by a segfault)
     fails its run only and is replaced."""
@@ -528,7 +532,7 @@ def _stop(procs) -> None:
 
 
 def ray_results(specs: Sequence[RunSpec], max_in_flight: Optional[int] = None,
-                target: Callable[[Dict[str, Any]], Dict[str, Any]] = execute) -> Iterator[Tuple[RunSpec, Dict]]:
+                target: Callable[[Dict[str, Any]], Dict[str, Any]] = execute) -> Results:
     """The Ray backend (Ray already connected): one task per run asking for one CPU, not retried
     (a run that kills its worker fails, as in the pool); at most ``max_in_flight`` tasks
     submitted at a time (None: all, the cluster schedules them)."""
@@ -572,6 +576,19 @@ def connect_ray(address: Optional[str], num_cpus: int, timeout: float = CONNECT_
     """Connect to the Ray cluster at ``address``, or start a local Ray with ``num_cpus`` when it is
     None; reuse a connection already made in this process. Returns whether the caller started it
     (and so should shut it down). A cluster that does not answer within ``timeout`` s is a StudyError."""
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _connect_ray(address, num_cpus, timeout)
+    finally:
+        # Ray's core installs a crash reporter on SIGTERM that prints a stack dump; keep the
+        # caller's handlers (Ctrl-C and a batch system's stop cancel the runs quietly)
+        if threading.current_thread() is threading.main_thread():
+            for sig, handler in handlers.items():
+                if handler is not None:
+                    signal.signal(sig, handler)
+
+
+def _connect_ray(address: Optional[str], num_cpus: int, timeout: float) -> bool:
     ray = _import_ray()
     if address is not None:
         _check_address(address)
@@ -889,7 +906,7 @@ def run_study(study: Study, out: Union[str, Path], *, workers: Optional[int] = N
             ray_mod.shutdown()
 
 
-def _run(study: Study, out: Path, backend: Callable[[List[RunSpec]], Iterator[Tuple[RunSpec, Dict]]],
+def _run(study: Study, out: Path, backend: Callable[[List[RunSpec]], Results],
          execution: Dict[str, Any], progress: bool) -> Dict[str, Any]:
     from tqdm.auto import tqdm  # type: ignore[import-untyped]
 
