@@ -5,7 +5,10 @@
 1. **Parallel efficiency.** ``--runs`` quick runs (seeds 100, 101, ...) are first timed one by
    one, alone, in this process (``cvq.study.execute``, the function a worker calls, so process
    start-up and imports count against the study); then the same runs as a study on ``--workers``
-   workers. Target: study wall time <= 1.1 x (sum of the single-run times / workers).
+   workers. Target: study wall time <= 1.1 x (sum of the single-run times / workers). Printed
+   beside it, figures that the machine's load does not change as much: how busy the workers
+   were (the runs' own times / (workers x wall)), how much slower a run was inside the study
+   than alone, and the CPU time of the study (parent and workers) against the runs alone.
 2. **Identical results.** The same runs through a local Ray (``--workers`` CPUs): study.json
    must be identical to the pool's apart from ``execution`` (backend, workers, times). Its wall
    time is printed against the same baseline.
@@ -22,6 +25,7 @@ import argparse
 import contextlib
 import json
 import os
+import resource
 import sys
 import tempfile
 import threading
@@ -64,6 +68,11 @@ def no_c_stdout() -> Iterator[None]:
         os.close(devnull)
 
 
+def cpu_s(who: int) -> float:
+    r = resource.getrusage(who)
+    return r.ru_utime + r.ru_stime
+
+
 def single_runs(study: Study) -> List[float]:
     """Each run alone, one after the other, in this process: seconds each."""
     times = []
@@ -83,6 +92,15 @@ def timed_study(study: Study, out: Path, **kw: Any) -> Tuple[float, Dict[str, An
     return time.perf_counter() - t0, result
 
 
+def print_shares(result: Dict[str, Any], wall: float, workers: int, singles: List[float]) -> None:
+    """How busy the workers were (the runs' own times over workers x wall: 1 = never idle), and
+    how much slower a run was inside the study than alone (the machine's load, shared caches)."""
+    inside = [v for v in result["execution"]["run_s"].values() if v is not None]
+    print(f"      workers busy {sum(inside) / (workers * wall):.1%} of the wall time; a run took "
+          f"{sum(inside) / len(inside):.1f} s inside the study against {sum(singles) / len(singles):.1f} s alone "
+          f"({sum(inside) / sum(singles):.2f} x)")
+
+
 def without_execution(result: Dict[str, Any]) -> Dict[str, Any]:
     return {k: v for k, v in result.items() if k != "execution"}
 
@@ -90,20 +108,29 @@ def without_execution(result: Dict[str, Any]) -> Dict[str, Any]:
 def efficiency(args, tmp: Path) -> Dict[str, Any]:
     study = make_study(list(range(100, 100 + args.runs)), args.tiny)
     print(f"[1] {args.runs} {'tiny' if args.tiny else 'quick'} runs, one by one (load {load()}) ...", flush=True)
+    cpu0 = cpu_s(resource.RUSAGE_SELF)
     singles = single_runs(study)
+    cpu_single = cpu_s(resource.RUSAGE_SELF) - cpu0
     ideal = sum(singles) / args.workers
     print(f"    single runs: sum {sum(singles):.1f} s, mean {sum(singles) / len(singles):.1f} s, "
-          f"min {min(singles):.1f} s, max {max(singles):.1f} s (load {load()})")
+          f"min {min(singles):.1f} s, max {max(singles):.1f} s; CPU {cpu_single:.1f} s (load {load()})")
+    cpu0 = cpu_s(resource.RUSAGE_SELF) + cpu_s(resource.RUSAGE_CHILDREN)
     wall, pool = timed_study(study, tmp / "pool", workers=args.workers)
+    cpu_pool = cpu_s(resource.RUSAGE_SELF) + cpu_s(resource.RUSAGE_CHILDREN) - cpu0
     print(f"    pool study on {args.workers} workers: wall {wall:.1f} s, ideal sum/workers {ideal:.1f} s: "
-          f"ratio {wall / ideal:.3f} (target <= 1.10; efficiency {ideal / wall:.0%}) (load {load()})", flush=True)
-    out = {"singles_s": singles, "pool_wall_s": wall, "ideal_s": ideal, "pool": pool}
+          f"ratio {wall / ideal:.3f} (target <= 1.10; efficiency {ideal / wall:.0%}) (load {load()})")
+    print_shares(pool, wall, args.workers, singles)
+    print(f"    CPU: study (parent + workers) {cpu_pool:.1f} s against {cpu_single:.1f} s for the runs alone: "
+          f"{cpu_pool / cpu_single:.3f} x", flush=True)
+    out = {"singles_s": singles, "pool_wall_s": wall, "ideal_s": ideal, "pool": pool,
+           "cpu_single_s": cpu_single, "cpu_pool_s": cpu_pool}
     if not args.no_ray:
         print(f"[2] the same runs through a local Ray with {args.workers} CPUs ...", flush=True)
         wall_r, ray = timed_study(study, tmp / "ray", workers=args.workers, ray=True)
         same = without_execution(ray) == without_execution(pool)
         print(f"    ray study: wall {wall_r:.1f} s: ratio {wall_r / ideal:.3f} to the same baseline "
               f"(load {load()})")
+        print_shares(ray, wall_r, args.workers, singles)
         print(f"    study.json identical apart from execution, pool vs ray: {'YES' if same else 'NO'}", flush=True)
         out.update(ray_wall_s=wall_r, identical=same)
     return out
@@ -131,12 +158,15 @@ def memory(args, tmp: Path) -> Dict[str, Any]:
     stop.set()
     thread.join()
     end = rss_mb()
-    first = max([r for d, r in samples if d <= args.workers] or [start])
-    peak = max(r for _, r in samples)
-    print(f"    parent RSS: {start:.1f} MB before, {first:.1f} MB over the first {args.workers} runs, "
-          f"{end:.1f} MB after {n} runs (peak {peak:.1f} MB): growth {end - first:+.1f} MB after the first "
-          f"runs, {end - start:+.1f} MB in all; wall {wall:.0f} s (load {load()})", flush=True)
-    return {"rss_start_mb": start, "rss_first_mb": first, "rss_end_mb": end, "rss_peak_mb": peak}
+    at = {k: max([r for d, r in samples if d <= k] or [float("nan")])  # the peak until k runs are done
+          for k in sorted({args.workers, n // 4, n // 2, 3 * n // 4, n - 1})}
+    print(f"    parent RSS (MB) with k runs done: " + ", ".join(f"k={k}: {r:.1f}" for k, r in at.items()))
+    first, last = at[args.workers], at[n - 1]
+    print(f"    growth from k={args.workers} to k={n - 1}: {last - first:+.2f} MB "
+          f"({(last - first) * 1024 / max(1, n - 1 - args.workers):+.0f} KB per run); {start:.1f} MB before the "
+          f"study, {end:.1f} MB after it (aggregation and the figure's matplotlib included); "
+          f"wall {wall:.0f} s (load {load()})", flush=True)
+    return {"rss_start_mb": start, "rss_end_mb": end, "rss_at_mb": at}
 
 
 def main() -> None:

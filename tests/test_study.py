@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from cvq import cli
-from cvq.study import (STUDY_METRICS, RunSpec, Study, StudyError, aggregate_runs, format_table, load_run,
-                       mean_interval, parse_seeds, parse_setting, parse_sweep, pool_results, ray_results,
-                       run_study, t_quantile, write_atomic)
+from cvq.study import (STUDY_METRICS, RunSpec, Study, StudyError, aggregate_runs, format_markdown, format_table,
+                       load_run, mean_interval, parse_seeds, parse_setting, parse_sweep, pool_results,
+                       ray_results, run_study, t_quantile, write_atomic)
 
 # A run of a few seconds: 3000 frames, 10 sweeps, 3 analytic starts of 40 frames.
 TINY = ["collect_frames=3000", "max_sweeps=10", "batch_starts=3", "batch_camera=analytic", "eval_frames=40",
@@ -241,6 +241,10 @@ def test_pool_study_aggregates_the_run_files(pool_study):
             assert lo <= st["mean"] <= hi
     table = format_table(result)
     assert "cvq" in table and "tabular" in table and "95% CI (t)" in table
+    md = format_markdown(result).splitlines()
+    assert md[0] == "| metric (4 seeds) | cvq | tabular |" and len(md) == 2 + 4
+    st = group["methods"]["cvq"]["jerk"]
+    assert f"{st['mean']:.2e} [{st['ci95'][0]:.2e}, {st['ci95'][1]:.2e}]" in md[3]
 
 
 def test_a_study_run_is_the_reproduce_run(pool_study, tmp_path):

@@ -79,6 +79,8 @@ def _add_study(sub) -> argparse.ArgumentParser:
                    help="also write every run's figures 5-9 (to DIR/runs/.../seed-N/)")
     s.add_argument("--connect-timeout", type=float, default=30.0, metavar="S",
                    help="seconds to wait for the Ray cluster at ADDRESS (default: 30)")
+    s.add_argument("--markdown", action="store_true",
+                   help="print the results as Markdown tables (mean [95%% CI] per metric and method)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     return s
 
@@ -117,7 +119,7 @@ def _study(args: argparse.Namespace) -> int:
     except OSError as e:  # e.g. the disk filled up mid-study
         print(f"cvq study: error: {e}", file=sys.stderr)
         return 1
-    print(st.format_table(result))
+    print(st.format_markdown(result) if args.markdown else st.format_table(result))
     out = Path(args.out).resolve()
     n_ok = sum(len(g["seeds"]) for g in result["groups"])
     failed = f", {len(result['failed'])} failed (errors in study.json)" if result["failed"] else ""

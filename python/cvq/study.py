@@ -77,7 +77,8 @@ from typing import (Any, Callable, Dict, Generator, List, Optional, Sequence, Tu
 from cvq.experiment import COLLECT_GOAL_MODES, Args
 
 __all__ = ["Study", "StudyError", "RunSpec", "parse_seeds", "parse_setting", "parse_sweep", "run_study",
-           "aggregate_runs", "format_table", "plot_study", "t_quantile", "mean_interval", "STUDY_METRICS"]
+           "aggregate_runs", "format_table", "format_markdown", "plot_study", "t_quantile", "mean_interval",
+           "STUDY_METRICS"]
 
 STUDY_FORMAT = "cvq-study"
 RUN_FORMAT = "cvq-study-run"
@@ -458,11 +459,14 @@ def _worker(target: Callable[[Dict[str, Any]], Dict[str, Any]], conn) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)
-    while True:
-        job = conn.recv()
-        if job is None:
-            break
-        conn.send(target(job))
+    try:
+        while True:
+            job = conn.recv()
+            if job is None:
+                break
+            conn.send(target(job))
+    except (EOFError, BrokenPipeError):  # the parent is gone: so is the study
+        pass
 
 
 # ----------------------------------------------------------------------------------------
@@ -1014,6 +1018,25 @@ def format_table(result: Dict[str, Any]) -> str:
                              f"{ci:>22}{_cell(key, s['min']):>10}{_cell(key, s['max']):>10}{s['n']:>4}")
         lines.append("")
     return "\n".join(lines).rstrip()
+
+
+def format_markdown(result: Dict[str, Any], metrics: Sequence[str] = FIGURE_METRICS) -> str:
+    """The aggregated results as Markdown tables (a README's): one row per metric, one column per
+    method, each cell ``mean [95% CI]``, one table per group."""
+    blocks = []
+    for g in result["groups"]:
+        methods = list(g["methods"])
+        rows = [f"| metric ({len(g['seeds'])} seeds) | " + " | ".join(methods) + " |",
+                "| --- |" + " --- |" * len(methods)]
+        for key in metrics:
+            cells = []
+            for m in methods:
+                st = g["methods"][m][key]
+                ci = "" if st["ci95"] is None else f" [{_cell(key, st['ci95'][0])}, {_cell(key, st['ci95'][1])}]"
+                cells.append(_cell(key, st["mean"]) + ci)
+            rows.append(f"| {key} | " + " | ".join(cells) + " |")
+        blocks.append((f"**{g['label']}**\n\n" if g["label"] else "") + "\n".join(rows))
+    return "\n\n".join(blocks)
 
 
 def plot_study(result: Dict[str, Any], path: Union[str, Path]) -> Path:
