@@ -92,13 +92,16 @@ def timed_study(study: Study, out: Path, **kw: Any) -> Tuple[float, Dict[str, An
     return time.perf_counter() - t0, result
 
 
-def print_shares(result: Dict[str, Any], wall: float, workers: int, singles: List[float]) -> None:
-    """How busy the workers were (the runs' own times over workers x wall: 1 = never idle), and
-    how much slower a run was inside the study than alone (the machine's load, shared caches)."""
+def print_shares(result: Dict[str, Any], wall: float, workers: int, singles: List[float]) -> float:
+    """Print and return how busy the workers were (the runs' own times over workers x wall: 1 =
+    never idle); print how much slower a run was inside the study than alone (the machine's
+    load, shared caches)."""
     inside = [v for v in result["execution"]["run_s"].values() if v is not None]
-    print(f"      workers busy {sum(inside) / (workers * wall):.1%} of the wall time; a run took "
+    busy = sum(inside) / (workers * wall)
+    print(f"      workers busy {busy:.1%} of the wall time; a run took "
           f"{sum(inside) / len(inside):.1f} s inside the study against {sum(singles) / len(singles):.1f} s alone "
           f"({sum(inside) / sum(singles):.2f} x)")
+    return busy
 
 
 def without_execution(result: Dict[str, Any]) -> Dict[str, Any]:
@@ -119,9 +122,10 @@ def efficiency(args, tmp: Path) -> Dict[str, Any]:
     cpu_pool = cpu_s(resource.RUSAGE_SELF) + cpu_s(resource.RUSAGE_CHILDREN) - cpu0
     print(f"    pool study on {args.workers} workers: wall {wall:.1f} s, ideal sum/workers {ideal:.1f} s: "
           f"ratio {wall / ideal:.3f} (target <= 1.10; efficiency {ideal / wall:.0%}) (load {load()})")
-    print_shares(pool, wall, args.workers, singles)
+    busy = print_shares(pool, wall, args.workers, singles)
     print(f"    CPU: study (parent + workers) {cpu_pool:.1f} s against {cpu_single:.1f} s for the runs alone: "
-          f"{cpu_pool / cpu_single:.3f} x", flush=True)
+          f"{cpu_pool / cpu_single:.3f} x; with a whole core per worker (CPU time as the runs' time) the ratio "
+          f"would be about {cpu_pool / (cpu_single * busy):.3f} (an estimate for a shared machine)", flush=True)
     out = {"singles_s": singles, "pool_wall_s": wall, "ideal_s": ideal, "pool": pool,
            "cpu_single_s": cpu_single, "cpu_pool_s": cpu_pool}
     if not args.no_ray:

@@ -1071,8 +1071,7 @@ def plot_study(result: Dict[str, Any], path: Union[str, Path]) -> Path:
             ax.set_ylim(-0.04, 1.04)
             ax.yaxis.set_major_formatter(PercentFormatter(1.0))
         if key == "jerk":
-            ax.set_yscale("symlog", linthresh=1e-5)  # log, but a jerk of exactly 0 stays on the plot
-            ax.set_ylim(bottom=0.0)
+            _log_scale(ax, [v for g in groups for m in g["methods"].values() for v in m[key]["values"]])
         ax.grid(axis="y", color="0.9")
     fig.suptitle(f"{len(result['study']['seeds'])} seeds: per-seed values and the mean with its 95% t interval",
                  fontsize=9)
@@ -1081,6 +1080,16 @@ def plot_study(result: Dict[str, Any], path: Union[str, Path]) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _log_scale(ax, values: List[Optional[float]]) -> None:
+    """Log scale (jerks span decades between methods); symmetric-log when a value is exactly 0."""
+    vals = [v for v in values if v is not None]
+    if vals and min(vals) > 0:
+        ax.set_yscale("log")
+    else:
+        ax.set_yscale("symlog", linthresh=1e-5)
+        ax.set_ylim(bottom=0.0)
 
 
 def _plot_cell(ax, x: float, stats: Dict[str, Any], color: str) -> None:
