@@ -244,7 +244,8 @@ def test_pool_study_aggregates_the_run_files(pool_study):
     md = format_markdown(result).splitlines()
     assert md[0] == "| metric (4 seeds) | cvq | tabular |" and len(md) == 2 + 4
     st = group["methods"]["cvq"]["jerk"]
-    assert f"{st['mean']:.2e} [{st['ci95'][0]:.2e}, {st['ci95'][1]:.2e}]" in md[4]  # header, rule, success, final error, jerk
+    # header, rule, success, final error, jerk
+    assert f"{st['mean']:.2e} [{st['ci95'][0]:.2e}, {st['ci95'][1]:.2e}]" in md[4]
 
 
 def test_a_study_run_is_the_reproduce_run(pool_study, tmp_path):

@@ -90,14 +90,17 @@ def _interrupt(signum, frame) -> None:
 
 
 def _study(args: argparse.Namespace) -> int:
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: clean up as on Ctrl-C
+    try:
+        return _run_study(args)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _run_study(args: argparse.Namespace) -> int:
     from cvq import study as st
 
-    def fail(msg: str) -> int:
-        print(f"cvq study: error: {msg}", file=sys.stderr)
-        return 2
-
     ray_address = None if args.ray in (None, _LOCAL_RAY) else args.ray
-    signal.signal(signal.SIGTERM, _interrupt)  # a batch system's stop: clean up as on Ctrl-C
     try:
         spec = st.Study.parse(args.seeds, quick=args.quick, sets=args.set, sweeps=args.sweep, figures=args.figures)
         if not args.connect_timeout > 0:
@@ -107,11 +110,11 @@ def _study(args: argparse.Namespace) -> int:
                               ray_address=ray_address, resume=args.resume, progress=not args.no_progress,
                               connect_timeout=args.connect_timeout)
     except st.StudyError as e:
-        code = fail(str(e))
-        if "answered within" in str(e):  # a thread is still waiting inside ray.init: do not wait for it
+        print(f"cvq study: error: {e}", file=sys.stderr)
+        if isinstance(e, st.RayNotAnswering):  # a thread still waits inside ray.init: do not wait for it
             sys.stderr.flush()
-            os._exit(code)
-        return code
+            os._exit(2)
+        return 2
     except KeyboardInterrupt:
         print(f"cvq study: interrupted; the finished runs are kept in {Path(args.out) / 'runs'} "
               f"(continue with --resume)", file=sys.stderr)

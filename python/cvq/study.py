@@ -76,9 +76,9 @@ from typing import (Any, Callable, Dict, Generator, List, Optional, Sequence, Tu
 
 from cvq.experiment import COLLECT_GOAL_MODES, Args
 
-__all__ = ["Study", "StudyError", "RunSpec", "parse_seeds", "parse_setting", "parse_sweep", "run_study",
-           "aggregate_runs", "format_table", "format_markdown", "plot_study", "t_quantile", "mean_interval",
-           "STUDY_METRICS"]
+__all__ = ["Study", "StudyError", "RayNotAnswering", "RunSpec", "parse_seeds", "parse_setting", "parse_sweep",
+           "run_study", "aggregate_runs", "format_table", "format_markdown", "plot_study", "t_quantile",
+           "mean_interval", "STUDY_METRICS"]
 
 STUDY_FORMAT = "cvq-study"
 RUN_FORMAT = "cvq-study-run"
@@ -101,6 +101,11 @@ Results = Generator[Tuple["RunSpec", Dict[str, Any]], None, None]
 
 class StudyError(ValueError):
     """Bad input to a study (seeds, settings, folder, Ray): a one-line message, nothing written."""
+
+
+class RayNotAnswering(StudyError):
+    """The Ray cluster at the address did not answer in time; ``ray.init`` may still be waiting
+    in a background thread (a command line should exit without joining it)."""
 
 
 # ----------------------------------------------------------------------------------------
@@ -618,7 +623,7 @@ def _connect_ray(address: Optional[str], num_cpus: int, timeout: float) -> bool:
     thread.start()
     thread.join(timeout)
     if thread.is_alive():
-        raise StudyError(f"--ray {address}: no Ray cluster answered within {timeout:g} s")
+        raise RayNotAnswering(f"--ray {address}: no Ray cluster answered within {timeout:g} s")
     if box:
         raise StudyError(f"--ray {address}: cannot connect ({type(box[0]).__name__}: "
                          f"{' '.join(str(box[0]).split())[:300]})")
