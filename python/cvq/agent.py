@@ -35,7 +35,9 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from cvq import _core, persist
-from cvq.data import Dataset, Segmenter, box_bounds, np_random
+from cvq import refine as refinement
+from cvq.data import Segmenter, box_bounds, np_random
+from cvq.replay import fit_until_stable
 
 __all__ = ["Agent"]
 
@@ -251,46 +253,42 @@ class Agent:
         ``converged``, ``td`` (mean |TD error| per sweep) and ``changed`` (representative states
         whose best action changed, per sweep).
         """
-        if isinstance(data, Dataset):
-            X, U, R, XN, T = data.arrays()
-        else:
-            try:
-                X, U, R, XN, T = data
-            except (TypeError, ValueError):
-                raise ValueError("fit: data must be a cvq.data.Dataset or a tuple (X, U, R, X_next, terminal)") from None
-        if len(X) == 0:
-            raise ValueError("fit: the data set is empty")
-        if max_sweeps < 1 or patience < 1:
-            raise ValueError("fit: max_sweeps and patience must be >= 1")
-        prev = np.asarray(self.learner.greedy_indices())
-        td, changed = [], []
-        stable = 0
-        converged = False
-        bar = None
-        if progress:
-            from tqdm.auto import tqdm  # type: ignore[import-untyped]
-            bar = tqdm(total=max_sweeps, desc=f"fit {self.method}", unit="sweep", leave=False)
-        try:
-            for sweep in range(max_sweeps):
-                sh = None if shuffle is None else int(shuffle) + sweep
-                err = self.learner.fit(X, U, R, XN, T, epochs=1, shuffle=sh)
-                td.append(float(err[-1]))
-                cur = np.asarray(self.learner.greedy_indices())
-                n_changed = int((cur != prev).sum())
-                changed.append(n_changed)
-                prev = cur
-                stable = stable + 1 if n_changed == 0 else 0
-                if bar is not None:
-                    bar.update(1)
-                    bar.set_postfix(changed=n_changed, td=f"{td[-1]:.4f}")
-                if until_stable and stable >= patience and sweep + 1 >= min_sweeps:
-                    converged = True
-                    break
-        finally:
-            if bar is not None:
-                bar.close()
-        self.history = {"sweeps": len(td), "converged": converged, "td": td, "changed": changed,
-                        "patience": patience}
+        self.history = fit_until_stable(self.learner, data, max_sweeps=max_sweeps, patience=patience,
+                                        min_sweeps=min_sweeps, shuffle=shuffle, until_stable=until_stable,
+                                        progress=progress, desc=f"fit {self.method}")
+        return self.history
+
+    def refine(self, data, *, rounds: int = refinement.ROUNDS, min_experiences: int = refinement.MIN_EXPERIENCES,
+               threshold: float = refinement.THRESHOLD, max_vertices: Optional[int] = None,
+               max_sweeps: int = 300, patience: int = 5, shuffle: Optional[int] = None,
+               progress: bool = False) -> Dict[str, Any]:
+        """Refine the state grid where the greedy action is discontinuous (Takeda et al. 2000,
+        2001), fitting on ``data`` before and after each round; see :func:`cvq.refine.refine`.
+
+        Each round measures the table (neighbouring representative states whose greedy actions
+        are at least ``threshold`` apart, in [0, 1]), inserts breakpoints in those cells where
+        every new cell keeps at least ``min_experiences`` of the data's start states, carries
+        the table over by eq. (5) and refits, until nothing qualifies or ``rounds`` are spent
+        (``max_vertices`` caps the grid; by default 4 times its vertices). The time to update
+        is rebuilt on the new grid. Returns (and stores in ``self.history``) the last fit's
+        history, with ``refine``: ``grids`` (breakpoints per axis, per round), ``rounds`` (what
+        each round found and inserted, and why), ``sweeps``, ``converged`` and ``stopped``.
+
+        Raises:
+            ValueError: ``rounds < 0``, a negative or NaN ``threshold``, ``min_experiences < 1``,
+                an empty data set or one of another dimension; the agent is unchanged.
+        """
+        learner, history = refinement.refine(self.learner, data, rounds=rounds, threshold=threshold,
+                                             min_experiences=min_experiences, max_vertices=max_vertices,
+                                             max_sweeps=max_sweeps, patience=patience, shuffle=shuffle,
+                                             progress=progress)
+        timing = _core.UpdateTiming(learner.state_grid, timeout=self.timeout,
+                                    hysteresis=self.hysteresis, same_vertex=self.same_vertex)
+        self.learner, self._timing = learner, timing
+        self._segmenter = Segmenter(self._timing if self.timing else None)
+        fits = history.pop("fits")
+        history["grids"] = [[p.tolist() for p in g.points] for g in history["grids"]]
+        self.history = {**fits[-1], "refine": history}
         return self.history
 
     # -- persistence ------------------------------------------------------------------------

@@ -11,12 +11,15 @@
    set (the paper: "we prepared the same data of experiences, and give them to the both
    methods"): 9 x 9 state grid over the 256 x 220 image, 5 x 5 action grid over [-1, 1]^2,
    alpha 0.2, gamma 0.9, replayed offline (in the recorded order) until the greedy policy
-   snapshot ``greedy_indices()`` has not changed for ``patience`` sweeps.
+   snapshot ``greedy_indices()`` has not changed for ``patience`` sweeps. A third method,
+   ``cvq_refined``, is the authors' follow-up enhancement (Takeda et al. 2000, 2001), not the
+   1999 paper's: the same learner on the same data, its state grid refined where the greedy
+   action is discontinuous (:meth:`cvq.Agent.refine`, :mod:`cvq.refine`).
 3. :func:`step_responses` (figures 7 and 8): ball 3 m away, the greedy policies acting on
    every frame through the rendered camera.
 4. :func:`batch_runs`: ``batch_starts`` seeded starts, ball 3 m away, bearings spread evenly
    across the view, for the metrics (protocol: :mod:`cvq.evaluation`).
-5. :func:`make_figures`: figures 5-9.
+5. :func:`make_figures`: figures 5-9, and the refined grid over figure 5's data.
 6. :func:`write_metrics`: ``metrics.json``, ``metrics.txt``, ``batch_runs.json``.
 
 :func:`run` calls them in this order; the notebook calls them one by one.
@@ -32,6 +35,7 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
+from cvq import refine as refinement
 from cvq.agent import Agent
 from cvq.data import Dataset, collect
 from cvq.envs import GOAL
@@ -41,15 +45,16 @@ from cvq.evaluation import (evaluate_batch, goal_tolerance_of, make_env, run_pol
 __all__ = ["Args", "Setup", "run", "collect_data", "train_agents", "step_responses", "batch_runs",
            "make_figures", "write_metrics", "make_agent", "train", "batch_starts", "format_table",
            "method_metrics", "fig9_run", "goal_vertex_report", "data_figures", "step_figures",
-           "chase_figure",
+           "chase_figure", "refine_figure", "refine_report",
            "METHODS", "TASK_FLAGS", "task_stats",
            # the evaluation protocol, re-exported for the notebook and scripts
            "make_env", "goal_tolerance_of", "widest_bearing", "run_policy", "run_stats",
            "summarize", "evaluate_batch"]
 
 COLLECT_GOAL_MODES = ("terminal", "continue")
-#: the methods compared, in the order of every table: the paper's, and its baseline
-METHODS = ("cvq", "tabular")
+#: the methods compared, in the order of every table: the paper's, its baseline, and the
+#: follow-up's refinement of the paper's method
+METHODS = ("cvq", "tabular", "cvq_refined")
 #: BallChase's task events counted during collection (boolean ``info`` entries)
 TASK_FLAGS = ("goal_reached", "ball_lost")
 
@@ -101,6 +106,12 @@ class Args:
     """offline replay: stop once the greedy policies have not changed for this many sweeps"""
     shuffle: bool = False
     """offline replay: shuffle each sweep (seeded) instead of the recorded order"""
+    refine_rounds: int = refinement.ROUNDS
+    """cvq_refined: rounds of measure, refine, refit (settings frozen on seeds 100-111)"""
+    refine_threshold: float = refinement.THRESHOLD
+    """cvq_refined: greedy-action distance (in [0, 1]) that makes an edge discontinuous"""
+    refine_min_experiences: int = refinement.MIN_EXPERIENCES
+    """cvq_refined: the least start states a refined cell must hold"""
     goal_tolerance: Optional[float] = None
     """goal tolerance (px) of the env; None keeps the env's default"""
     eval_frames: Optional[int] = None
@@ -127,6 +138,8 @@ class Args:
     """figure 9: sideways speed (m/s, to the robot's right) given to the ball at fig9_push_frame"""
     progress: bool = True
     """show progress bars"""
+    figures: bool = True
+    """write figures 5-9; False skips the figure stage (``cvq study`` runs, unless ``--figures``)"""
 
     @classmethod
     def quick(cls, **kw) -> "Args":
@@ -160,16 +173,25 @@ def batch_starts(args: Args, max_bearing: float) -> List[Dict[str, Any]]:
 
 
 def make_agent(spaces_of, method: str, args: Args) -> Agent:
-    """An agent for ``method`` on the paper's grids; ``spaces_of`` is an env or a :class:`Setup`."""
+    """An agent for ``method`` (one of :data:`METHODS`) on the paper's grids; ``spaces_of`` is an
+    env or a :class:`Setup`. ``cvq_refined`` starts as ``cvq``: :func:`train` refines it."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     return Agent(spaces_of.observation_space, spaces_of.action_space, state_num=args.state_num,
-                 action_num=args.action_num, method=method, alpha=args.alpha, gamma=args.gamma,
-                 seed=args.seed, timing=True, timeout=args.timeout, hysteresis=args.hysteresis)
+                 action_num=args.action_num, method="cvq" if method == "cvq_refined" else method,
+                 alpha=args.alpha, gamma=args.gamma, seed=args.seed, timing=True,
+                 timeout=args.timeout, hysteresis=args.hysteresis)
 
 
-def train(agent: Agent, data: Dataset, args: Args) -> Dict[str, Any]:
-    """Offline replay of ``data`` until ``agent``'s greedy policy is stable (see Agent.fit)."""
-    return agent.fit(data, max_sweeps=args.max_sweeps, patience=args.patience,
-                     shuffle=(args.seed if args.shuffle else None), progress=args.progress)
+def train(agent: Agent, data: Dataset, args: Args, refine: bool = False) -> Dict[str, Any]:
+    """Offline replay of ``data`` until ``agent``'s greedy policy is stable (see Agent.fit);
+    with ``refine``, its state grid refined as well (Agent.refine, ``args.refine_*``)."""
+    replay = dict(max_sweeps=args.max_sweeps, patience=args.patience,
+                  shuffle=(args.seed if args.shuffle else None), progress=args.progress)
+    if refine:
+        return agent.refine(data, rounds=args.refine_rounds, threshold=args.refine_threshold,
+                            min_experiences=args.refine_min_experiences, **replay)
+    return agent.fit(data, **replay)
 
 
 def task_stats(meta: Dict[str, Any]) -> Dict[str, int]:
@@ -227,10 +249,12 @@ def train_agents(args: Args, out: Path, data: Dataset, setup: Setup,
     for method in METHODS:
         _log(f"[2/6] training {method} by offline replay ...", quiet)
         agents[method] = make_agent(setup, method, args)
-        h = train(agents[method], data, args)
+        h = train(agents[method], data, args, refine=(method == "cvq_refined"))
         agents[method].save(out / f"agent_{method}.npz")
         _log(f"      {h['sweeps']} sweeps, "
-             f"{'stable' if h['converged'] else 'NOT stable (max_sweeps reached)'}", quiet)
+             f"{'stable' if h['converged'] else 'NOT stable (max_sweeps reached)'}"
+             + (f"; grid {' x '.join(map(str, agents[method].state_grid.shape))}" if "refine" in h else ""),
+             quiet)
     return agents
 
 
@@ -286,11 +310,19 @@ def chase_figure(args: Args, agent: Agent, setup: Setup, out: Path) -> Dict[str,
                                       fps=setup.fps, push_frame=args.fig9_push_frame)}
 
 
+def refine_figure(data: Dataset, agent: Agent, out: Path) -> Dict[str, Path]:
+    """The refined state grid of a refined agent over figure 5's data: where, and why."""
+    from cvq import plots
+
+    return {"refined_grid": plots.refined_grid(data, agent.history["refine"], out / "refined_grid.png")}
+
+
 def make_figures(args: Args, out: Path, data: Dataset, agents: Dict[str, Agent], setup: Setup,
                  step: Dict[str, Dict[str, Any]], quiet: bool = False) -> Dict[str, Path]:
-    """Stage 5: figures 5-9 as PNG files in ``out``."""
+    """Stage 5: figures 5-9 as PNG files in ``out``, and the refined grid of ``cvq_refined``."""
     _log("[5/6] figures ...", quiet)
-    return {**data_figures(data, agents["cvq"], out), **step_figures(step, setup, out),
+    refined = refine_figure(data, agents["cvq_refined"], out) if "cvq_refined" in agents else {}
+    return {**data_figures(data, agents["cvq"], out), **refined, **step_figures(step, setup, out),
             **chase_figure(args, agents["cvq"], setup, out)}
 
 
@@ -314,6 +346,8 @@ def method_metrics(agent: Agent, per_start: List[Dict[str, Any]], step: Dict[str
     m["sweeps"] = agent.history["sweeps"]
     m["converged"] = agent.history["converged"]
     m["goal_vertex"] = goal_vertex_report(agent)
+    if "refine" in agent.history:
+        m["refine"] = refine_report(agent)
     sr = run_stats(step, frames)
     m["step_response"] = {k: sr[k] for k in ("success", "time_to_goal_s", "final_error_px", "jerk", "ball_lost")}
     return m
@@ -367,7 +401,7 @@ def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
     lap("step_response")
     starts, per_start = batch_runs(args, out, setup, tuple(agents), quiet)
     lap("batch")
-    figs = make_figures(args, out, data, agents, setup, step, quiet)
+    figs = make_figures(args, out, data, agents, setup, step, quiet) if args.figures else {}
     lap("figures")
     times["total_s"] = time.perf_counter() - t_all
     _log("[6/6] metrics ...", quiet)
@@ -410,6 +444,18 @@ def goal_vertex_report(agent: Agent) -> Dict[str, Any]:
             "best_action": np.asarray(agent.action_grid.vertices[int(order[0])]).tolist(),
             "q_max": float(row[order[0]]), "q_min": float(row.min()),
             "best_minus_second": float(row[order[0]] - row[order[1]])}
+
+
+def refine_report(agent: Agent) -> Dict[str, Any]:
+    """What the refinement of a refined agent did: its grid, and per round the discontinuous
+    edges and spikes found and the breakpoints inserted (by cause)."""
+    h = agent.history["refine"]
+    causes = [[ins["cause"] for ins in r["insertions"]] for r in h["rounds"]]
+    return {"grid": list(agent.state_grid.shape), "vertices": len(agent.state_grid),
+            "rounds": [{"discontinuous_edges": r["discontinuous_edges"], "spikes": r["spikes"],
+                        "inserted_for_spikes": c.count("spike"), "inserted_for_edges": c.count("edge")}
+                       for r, c in zip(h["rounds"], causes)],
+            "sweeps": h["sweeps"], "stopped": h["stopped"]}
 
 
 def goal_vertex_experiences(data: Dataset, agent: Agent) -> int:

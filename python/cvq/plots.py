@@ -15,11 +15,12 @@ from cvq.envs import GOAL, IMAGE_SIZE  # noqa: E402
 from cvq.evaluation import jerk  # noqa: E402
 
 __all__ = ["centroid_distribution", "action_distribution", "step_response_error", "motor_commands",
-           "chase_strip"]
+           "chase_strip", "refined_grid"]
 
 W, H = IMAGE_SIZE
-COLORS = {"cvq": "tab:blue", "tabular": "tab:red"}
-LABELS = {"cvq": "continuous valued Q-learning", "tabular": "standard Q-learning"}
+COLORS = {"cvq": "tab:blue", "tabular": "tab:red", "cvq_refined": "tab:green"}
+LABELS = {"cvq": "continuous valued Q-learning", "tabular": "standard Q-learning",
+          "cvq_refined": "cvq, refined state space (Takeda et al. 2000)"}
 
 
 def _grid_lines(ax, grid, horizontal: bool = True) -> None:
@@ -37,9 +38,9 @@ def _save(fig, path) -> Path:
     return path
 
 
-def centroid_distribution(data, state_grid, path) -> Path:
-    """Figure 5: where the ball's centroid was at the start of each experience."""
-    fig, ax = plt.subplots(figsize=(5.6, 4.6))
+def _centroid_axes(data, state_grid, size=(5.6, 4.6)):
+    """Figure 5's axes: the start centroids of the data as a histogram, the grid, the goal."""
+    fig, ax = plt.subplots(figsize=size)
     x = data.x
     h = ax.hist2d(x[:, 0], x[:, 1], bins=[64, 55], range=[[0, W], [0, H]], cmap="Blues",
                   norm=matplotlib.colors.LogNorm(), zorder=1)
@@ -52,9 +53,49 @@ def centroid_distribution(data, state_grid, path) -> Path:
     ax.set_aspect("equal")
     ax.set_xlabel("centroid x [px]")
     ax.set_ylabel("centroid y [px]")
+    return fig, ax
+
+
+def centroid_distribution(data, state_grid, path) -> Path:
+    """Figure 5: where the ball's centroid was at the start of each experience."""
+    fig, ax = _centroid_axes(data, state_grid)
     ax.set_title(f"Fig. 5: ball centroid in the data ({len(data)} experiences)\n"
                  "lines: the 9 x 9 representative states", fontsize=9)
     ax.legend(loc="lower right", fontsize=8)
+    return _save(fig, path)
+
+
+def refined_grid(data, refine_history: Dict[str, Any], path) -> Path:
+    """The refined state grid over figure 5's data: where each round inserted breakpoints,
+    and why (the spike, a vertex whose greedy action differs from both neighbours', or the
+    discontinuous edge, a pair of neighbours whose greedy actions differ, that asked for it).
+
+    ``refine_history``: ``Agent.refine``'s ``history["refine"]`` (grids as breakpoint lists).
+    """
+    from cvq._core import Grid
+
+    grids = [Grid.from_points(g) for g in refine_history["grids"]]
+    fig, ax = _centroid_axes(data, grids[0], size=(6.4, 5.2))
+    styles = ["-", "--", ":"]
+    for r, (grid, report) in enumerate(zip(grids, refine_history["rounds"])):
+        verts = grid.vertices
+        ls = styles[min(r, len(styles) - 1)]
+        for k, ins in enumerate(report["insertions"]):
+            colour = "tab:orange" if ins["cause"] == "spike" else "tab:purple"
+            line = ax.axvline if ins["axis"] == 0 else ax.axhline
+            line(ins["position"], color=colour, lw=1.1, ls=ls, zorder=3)
+            if ins["cause"] == "spike":
+                ax.plot(*verts[ins["vertex"]], marker="o", mfc="none", mec="tab:orange", ms=9, mew=1.5,
+                        zorder=4)
+            else:
+                a, b = verts[ins["lower"]], verts[ins["upper"]]
+                ax.plot([a[0], b[0]], [a[1], b[1]], color="tab:purple", lw=2.5, zorder=4)
+    ax.plot([], [], color="tab:orange", marker="o", mfc="none", label="spike and its box")
+    ax.plot([], [], color="tab:purple", lw=2.5, label="discontinuous edge and its breakpoint")
+    ax.legend(loc="lower right", fontsize=7)
+    shape = " x ".join(str(len(p)) for p in refine_history["grids"][-1])
+    ax.set_title(f"Refined state grid ({shape}) over Fig. 5's data\n"
+                 "grey: the paper's 9 x 9; round 1 solid, round 2 dashed", fontsize=9)
     return _save(fig, path)
 
 

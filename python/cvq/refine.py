@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cvq import _core
+from cvq.replay import arrays as _arrays, fit_until_stable
 
 __all__ = ["THRESHOLD", "MIN_EXPERIENCES", "ROUNDS", "VERTEX_FACTOR", "Discontinuities",
            "discontinuities", "refine_grid", "transfer", "fit_until_stable", "refine", "cell_counts"]
@@ -50,18 +51,6 @@ VERTEX_FACTOR = 4
 the grid it started from."""
 
 Data = Union[Any, Tuple[Any, Any, Any, Any, Any]]
-
-
-def _arrays(data: Data) -> Tuple[np.ndarray, ...]:
-    """``(X, U, R, X_next, terminal)`` of a :class:`cvq.data.Dataset` or such a tuple."""
-    arrays = getattr(data, "arrays", None)
-    if callable(arrays):
-        return tuple(arrays())
-    try:
-        X, U, R, XN, T = data
-    except (TypeError, ValueError):
-        raise ValueError("data: expected a cvq.data.Dataset or a tuple (X, U, R, X_next, terminal)") from None
-    return X, U, R, XN, T
 
 
 def _states(data: Any) -> np.ndarray:
@@ -135,46 +124,6 @@ def transfer(learner: Any, state_grid: Any) -> Any:
     return new
 
 
-def fit_until_stable(learner: Any, data: Data, *, max_sweeps: int = 300, patience: int = 5,
-                     shuffle: Optional[int] = None, progress: bool = False,
-                     desc: str = "fit") -> Dict[str, Any]:
-    """Offline replay of a fixed data set until the greedy policy stops changing.
-
-    One sweep is ``learner.fit(..., epochs=1)``, in the recorded order (or, with ``shuffle``,
-    in a permutation seeded by ``shuffle + sweep``); replay stops once ``greedy_indices()``
-    has not changed for ``patience`` sweeps, or after ``max_sweeps``. The rule of
-    :meth:`cvq.Agent.fit`, for a bare learner. Returns ``sweeps``, ``converged``, ``td``
-    (mean |TD error| per sweep) and ``changed`` (states whose best action changed, per sweep).
-    """
-    X, U, R, XN, T = _arrays(data)
-    if max_sweeps < 1 or patience < 1:
-        raise ValueError(f"max_sweeps and patience must be >= 1, got {max_sweeps} and {patience}")
-    prev = np.asarray(learner.greedy_indices())
-    td: List[float] = []
-    changed: List[int] = []
-    stable = 0
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm  # type: ignore[import-untyped]
-        bar = tqdm(total=max_sweeps, desc=desc, unit="sweep", leave=False)
-    try:
-        for sweep in range(max_sweeps):
-            err = learner.fit(X, U, R, XN, T, epochs=1, shuffle=None if shuffle is None else int(shuffle) + sweep)
-            td.append(float(err[-1]))
-            cur = np.asarray(learner.greedy_indices())
-            changed.append(int((cur != prev).sum()))
-            prev = cur
-            stable = stable + 1 if changed[-1] == 0 else 0
-            if bar is not None:
-                bar.update(1)
-            if stable >= patience:
-                break
-    finally:
-        if bar is not None:
-            bar.close()
-    return {"sweeps": len(td), "converged": stable >= patience, "td": td, "changed": changed}
-
-
 def refine(learner: Any, data: Data, *, rounds: int = ROUNDS, threshold: float = THRESHOLD,
            min_experiences: int = MIN_EXPERIENCES, max_vertices: Optional[int] = None,
            max_sweeps: int = 300, patience: int = 5, shuffle: Optional[int] = None,
@@ -191,7 +140,8 @@ def refine(learner: Any, data: Data, *, rounds: int = ROUNDS, threshold: float =
 
     The history: ``grids`` (the grid fitted in each round, the first being ``learner``'s),
     ``rounds`` (per refinement round: ``discontinuous_edges``, ``spikes``, ``insertions``,
-    ``vertices`` after it), ``sweeps`` and ``converged`` (per fit), ``stopped`` (why).
+    ``vertices`` after it), ``sweeps`` and ``converged`` (per fit), ``fits`` (each fit's
+    :func:`~cvq.replay.fit_until_stable` history), ``stopped`` (why).
 
     Raises:
         ValueError: ``rounds < 0``, or what :func:`refine_grid` rejects (a negative or NaN
@@ -221,6 +171,7 @@ def refine(learner: Any, data: Data, *, rounds: int = ROUNDS, threshold: float =
         history["grids"].append(grid)
     history["sweeps"] = [f["sweeps"] for f in fits]
     history["converged"] = [f["converged"] for f in fits]
+    history["fits"] = fits
     return current, history
 
 
