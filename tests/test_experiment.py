@@ -7,9 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cvq.experiment import METHODS
+
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ["fig5_centroids.png", "fig6_actions.png", "fig7_step_response.png",
-           "fig8_motor_commands.png", "fig9_chase.png"]
+           "fig8_motor_commands.png", "fig9_chase.png", "refined_grid.png"]
 METHOD_KEYS = {"success_rate", "time_to_goal_s", "final_error_px", "jerk", "ball_lost_rate", "sweeps"}
 
 
@@ -28,7 +30,7 @@ def quick_run(tmp_path_factory):
 
 def test_quick_reproduce_writes_everything(quick_run):
     out, p = quick_run
-    for name in FIGURES + ["metrics.json", "dataset.npz", "agent_cvq.npz", "agent_tabular.npz"]:
+    for name in FIGURES + ["metrics.json", "metrics.txt", "dataset.npz"] + [f"agent_{m}.npz" for m in METHODS]:
         f = out / name
         assert f.is_file() and f.stat().st_size > 0, name
     for name in FIGURES:
@@ -40,7 +42,7 @@ def test_quick_reproduce_writes_everything(quick_run):
 def test_quick_metrics_schema(quick_run):
     out, _ = quick_run
     m = json.loads((out / "metrics.json").read_text())
-    for method in ("cvq", "tabular"):
+    for method in METHODS:
         assert METHOD_KEYS <= set(m[method]), set(m[method])
         assert 0.0 <= m[method]["success_rate"] <= 1.0
         assert 0.0 <= m[method]["ball_lost_rate"] <= 1.0
@@ -51,6 +53,24 @@ def test_quick_metrics_schema(quick_run):
     from cvq.data import Dataset
     d = Dataset.load(out / "dataset.npz")
     assert len(d) == m["dataset"]["size"]
+
+
+def test_quick_run_learns(quick_run):
+    """Fails if learning breaks (quick settings, seed 0, the default seed): the paper's claim,
+    cvq against tabular on the same data, and issue 8's jerk target for cvq_refined."""
+    m = json.loads((quick_run[0] / "metrics.json").read_text())
+    cvq_, tab, ref = m["cvq"], m["tabular"], m["cvq_refined"]
+    assert cvq_["ball_lost_rate"] < tab["ball_lost_rate"], (cvq_, tab)
+    assert cvq_["jerk"] <= tab["jerk"] / 10, (cvq_["jerk"], tab["jerk"])
+    assert ref["jerk"] <= tab["jerk"] / 10 and ref["ball_lost_rate"] < tab["ball_lost_rate"], (ref, tab)
+    assert ref["refine"]["vertices"] > 81 and ref["refine"]["rounds"][0]["discontinuous_edges"] > 0
+
+
+@pytest.mark.xfail(strict=True, reason="issue 8's target is not met here: cvq_refined succeeds on 56% "
+                   "of the quick seed-0 starts (docs/refinement.md, 'Where it stands')")
+def test_quick_run_refined_settles_on_the_goal(quick_run):
+    m = json.loads((quick_run[0] / "metrics.json").read_text())
+    assert m["cvq_refined"]["success_rate"] >= 0.9, m["cvq_refined"]
 
 
 def test_same_seed_same_metrics(tmp_path):

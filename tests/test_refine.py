@@ -250,3 +250,69 @@ def test_core_functions_reject_tables_of_the_wrong_shape():
         cvq._core.transfer_table(grid, np.zeros((9, 3, 1)), grid)
     with pytest.raises(TypeError, match="^q:"):
         cvq._core.discontinuities(grid, "table", actions)
+
+
+# -- Agent.refine ---------------------------------------------------------------------------
+def switch_agent(ndim, seed=0):
+    import gymnasium as gym
+
+    obs = gym.spaces.Box(0.0, 1.0, (ndim,), np.float64)
+    act = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    return cvq.Agent(obs, act, state_num=5, action_num=3, seed=seed)
+
+
+@pytest.mark.parametrize("ndim", [1, 2, 3])
+def test_agent_refine_matches_the_plain_function_and_rebuilds_the_timing(ndim):
+    data = switch_task(ndim)
+    agent = switch_agent(ndim)
+    bare = cvq.ContinuousQ(agent.state_grid, agent.action_grid, alpha=agent.alpha, gamma=agent.gamma)
+    expected, plain = refine.refine(bare, data, rounds=2, threshold=0.5, min_experiences=20)
+    h = agent.refine(data, rounds=2, threshold=0.5, min_experiences=20)
+    assert agent.state_grid == expected.state_grid != bare.state_grid
+    np.testing.assert_array_equal(agent.q, expected.q)
+    r = h["refine"]
+    assert r["rounds"] == plain["rounds"] and r["sweeps"] == plain["sweeps"] and r["stopped"] == plain["stopped"]
+    assert [cvq.Grid.from_points(g) for g in r["grids"]] == plain["grids"]
+    assert h["sweeps"] == plain["sweeps"][-1] and h["converged"] == plain["converged"][-1]
+    # The time to update follows the new grid: its dominant vertex indexes the refined grid.
+    x = np.r_[np.full(ndim - 1, 0.5), 0.6]
+    agent._timing.reset(x)
+    i = agent._timing.dominant_vertex
+    assert i == int(agent.state_grid.nearest(x)) and abs(agent.state_grid.vertices[i][-1] - 0.6) < 0.05
+    # the agent acts on the refined grid: below the switch +1, above it -1
+    assert agent.act(np.r_[np.full(ndim - 1, 0.5), 0.3])[0] > 0.5
+    assert agent.act(np.r_[np.full(ndim - 1, 0.5), 0.9])[0] < -0.5
+
+
+def test_a_refined_agent_saves_loads_and_acts_the_same(tmp_path):
+    agent = switch_agent(2)
+    agent.refine(switch_task(2), threshold=0.5, min_experiences=20)
+    back = cvq.Agent.load(agent.save(tmp_path / "refined"))
+    assert back.state_grid == agent.state_grid and not back.state_grid.is_uniform
+    np.testing.assert_array_equal(back.q, agent.q)
+    assert back.history["refine"]["grids"] == agent.history["refine"]["grids"]
+    obs = np.random.default_rng(1).uniform(0, 1, (50, 2))
+    np.testing.assert_array_equal(back.predict(obs)[0], agent.predict(obs)[0])
+
+
+@pytest.mark.parametrize("kw,arg", BAD + [(dict(rounds=-1), "rounds")])
+def test_agent_refine_rejects_bad_settings_and_keeps_its_table(kw, arg):
+    agent = switch_agent(2)
+    data = switch_task(2, k=500)
+    agent.fit(data)
+    before, grid, history = np.asarray(agent.q).copy(), agent.state_grid, dict(agent.history)
+    with pytest.raises(ValueError, match=f"^{arg}:"):
+        agent.refine(data, **kw)
+    np.testing.assert_array_equal(agent.q, before)
+    assert agent.state_grid == grid and agent.history == history
+
+
+@pytest.mark.parametrize("states", [np.zeros((0, 2)), np.zeros((10, 3))])
+def test_agent_refine_rejects_bad_data_and_keeps_its_table(states):
+    agent = switch_agent(2)
+    agent.fit(switch_task(2, k=500))
+    before = np.asarray(agent.q).copy()
+    k = len(states)
+    with pytest.raises(ValueError, match="^data:"):
+        agent.refine((states, np.zeros((k, 1)), np.zeros(k), states, np.ones(k, bool)))
+    np.testing.assert_array_equal(agent.q, before)
