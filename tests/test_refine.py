@@ -290,7 +290,7 @@ def test_a_refined_agent_saves_loads_and_acts_the_same(tmp_path):
     back = cvq.Agent.load(agent.save(tmp_path / "refined"))
     assert back.state_grid == agent.state_grid and not back.state_grid.is_uniform
     np.testing.assert_array_equal(back.q, agent.q)
-    assert back.history["refine"]["grids"] == agent.history["refine"]["grids"]
+    assert back.history == agent.history
     obs = np.random.default_rng(1).uniform(0, 1, (50, 2))
     np.testing.assert_array_equal(back.predict(obs)[0], agent.predict(obs)[0])
 
@@ -316,3 +316,20 @@ def test_agent_refine_rejects_bad_data_and_keeps_its_table(states):
     with pytest.raises(ValueError, match="^data:"):
         agent.refine((states, np.zeros((k, 1)), np.zeros(k), states, np.ones(k, bool)))
     np.testing.assert_array_equal(agent.q, before)
+
+
+def test_agent_refine_takes_a_list_refines_a_tabular_agent_and_a_later_fit_keeps_the_record():
+    data = switch_task(2)
+    a, b = switch_agent(2), switch_agent(2)
+    a.refine(data, threshold=0.5, min_experiences=20)
+    b.refine(list(data), threshold=0.5, min_experiences=20)
+    assert a.state_grid == b.state_grid and a.history == b.history
+    record = a.history["refine"]
+    a.fit(data)
+    assert a.history["refine"] == record and a.state_grid == b.state_grid
+    import gymnasium as gym
+
+    t = cvq.Agent(gym.spaces.Box(0.0, 1.0, (2,)), gym.spaces.Box(-1.0, 1.0, (1,)), state_num=5,
+                  action_num=3, method="tabular", seed=0)
+    t.refine(data, threshold=0.5, min_experiences=20)
+    assert isinstance(t.learner, cvq.TabularQ) and len(t.state_grid) > 25

@@ -128,8 +128,8 @@ class Agent:
                                           hysteresis=hysteresis, same_vertex=same_vertex)
         self._segmenter = Segmenter(self._timing if self.timing else None)
         self.history: Dict[str, Any] = {}
-        self.observation_space: Any = None
-        self.action_space: Any = None
+        self.observation_space = None
+        self.action_space = None
 
     @property
     def state_grid(self) -> _core.Grid:
@@ -253,9 +253,12 @@ class Agent:
         ``converged``, ``td`` (mean |TD error| per sweep) and ``changed`` (representative states
         whose best action changed, per sweep).
         """
+        refined = self.history.get("refine")
         self.history = fit_until_stable(self.learner, data, max_sweeps=max_sweeps, patience=patience,
                                         min_sweeps=min_sweeps, shuffle=shuffle, until_stable=until_stable,
                                         progress=progress, desc=f"fit {self.method}")
+        if refined is not None:  # the grid is still the refined one: keep how it came about
+            self.history["refine"] = refined
         return self.history
 
     def refine(self, data, *, rounds: int = refinement.ROUNDS, min_experiences: int = refinement.MIN_EXPERIENCES,
@@ -270,13 +273,19 @@ class Agent:
         every new cell keeps at least ``min_experiences`` of the data's start states, carries
         the table over by eq. (5) and refits, until nothing qualifies or ``rounds`` are spent
         (``max_vertices`` caps the grid; by default 4 times its vertices). The time to update
-        is rebuilt on the new grid. Returns (and stores in ``self.history``) the last fit's
-        history, with ``refine``: ``grids`` (breakpoints per axis, per round), ``rounds`` (what
-        each round found and inserted, and why), ``sweeps``, ``converged`` and ``stopped``.
+        is rebuilt on the new grid, and an open online update interval is dropped (as
+        :meth:`end_episode` does). Cells outside the data's support (holding fewer than
+        ``min_experiences`` before) may be divided too; a supported cell is never made thin.
+        Returns (and stores in ``self.history``) the last fit's history, with ``refine``:
+        ``grids`` (breakpoints per axis, per round), ``rounds`` (what each round found and
+        inserted, and why), ``sweeps`` and ``converged`` (per fit) and ``stopped``. A later
+        :meth:`fit` keeps ``refine``; a second ``refine`` starts from the refined grid (and its
+        default ``max_vertices`` from its vertices).
 
         Raises:
             ValueError: ``rounds < 0``, a negative or NaN ``threshold``, ``min_experiences < 1``,
-                an empty data set or one of another dimension; the agent is unchanged.
+                an empty or malformed data set, or one of another dimension; the agent is unchanged.
+            TypeError: data that are not numeric; the agent is unchanged.
         """
         learner, history = refinement.refine(self.learner, data, rounds=rounds, threshold=threshold,
                                              min_experiences=min_experiences, max_vertices=max_vertices,

@@ -45,7 +45,7 @@ from cvq.evaluation import (evaluate_batch, goal_tolerance_of, make_env, run_pol
 __all__ = ["Args", "Setup", "run", "collect_data", "train_agents", "step_responses", "batch_runs",
            "make_figures", "write_metrics", "make_agent", "train", "batch_starts", "format_table",
            "method_metrics", "fig9_run", "goal_vertex_report", "data_figures", "step_figures",
-           "chase_figure", "refine_figure", "refine_report",
+           "chase_figure", "refine_figure", "refine_report", "replay_summary",
            "METHODS", "TASK_FLAGS", "task_stats",
            # the evaluation protocol, re-exported for the notebook and scripts
            "make_env", "goal_tolerance_of", "widest_bearing", "run_policy", "run_stats",
@@ -186,12 +186,22 @@ def make_agent(spaces_of, method: str, args: Args) -> Agent:
 def train(agent: Agent, data: Dataset, args: Args, refine: bool = False) -> Dict[str, Any]:
     """Offline replay of ``data`` until ``agent``'s greedy policy is stable (see Agent.fit);
     with ``refine``, its state grid refined as well (Agent.refine, ``args.refine_*``)."""
-    replay = dict(max_sweeps=args.max_sweeps, patience=args.patience,
-                  shuffle=(args.seed if args.shuffle else None), progress=args.progress)
+    shuffle = args.seed if args.shuffle else None
     if refine:
         return agent.refine(data, rounds=args.refine_rounds, threshold=args.refine_threshold,
-                            min_experiences=args.refine_min_experiences, **replay)
-    return agent.fit(data, **replay)
+                            min_experiences=args.refine_min_experiences, max_sweeps=args.max_sweeps,
+                            patience=args.patience, shuffle=shuffle, progress=args.progress)
+    return agent.fit(data, max_sweeps=args.max_sweeps, patience=args.patience, shuffle=shuffle,
+                     progress=args.progress)
+
+
+def replay_summary(agent: Agent) -> Tuple[int, bool]:
+    """Sweeps of offline replay and whether every fit ended stable: for a refined agent, over
+    the fits of every round (its ``history`` proper is the last fit's)."""
+    h = agent.history
+    if "refine" in h:
+        return sum(h["refine"]["sweeps"]), all(h["refine"]["converged"])
+    return h["sweeps"], h["converged"]
 
 
 def task_stats(meta: Dict[str, Any]) -> Dict[str, int]:
@@ -251,8 +261,8 @@ def train_agents(args: Args, out: Path, data: Dataset, setup: Setup,
         agents[method] = make_agent(setup, method, args)
         h = train(agents[method], data, args, refine=(method == "cvq_refined"))
         agents[method].save(out / f"agent_{method}.npz")
-        _log(f"      {h['sweeps']} sweeps, "
-             f"{'stable' if h['converged'] else 'NOT stable (max_sweeps reached)'}"
+        sweeps, stable = replay_summary(agents[method])
+        _log(f"      {sweeps} sweeps, {'stable' if stable else 'NOT stable (max_sweeps reached)'}"
              + (f"; grid {' x '.join(map(str, agents[method].state_grid.shape))}" if "refine" in h else ""),
              quiet)
     return agents
@@ -343,8 +353,7 @@ def method_metrics(agent: Agent, per_start: List[Dict[str, Any]], step: Dict[str
                    frames: int) -> Dict[str, Any]:
     """One method's entry of ``metrics.json``: the batch summary, replay, goal vertex, step response."""
     m = summarize(per_start)
-    m["sweeps"] = agent.history["sweeps"]
-    m["converged"] = agent.history["converged"]
+    m["sweeps"], m["converged"] = replay_summary(agent)
     m["goal_vertex"] = goal_vertex_report(agent)
     if "refine" in agent.history:
         m["refine"] = refine_report(agent)

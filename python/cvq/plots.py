@@ -93,9 +93,11 @@ def refined_grid(data, refine_history: Dict[str, Any], path) -> Path:
     ax.plot([], [], color="tab:orange", marker="o", mfc="none", label="spike and its box")
     ax.plot([], [], color="tab:purple", lw=2.5, label="discontinuous edge and its breakpoint")
     ax.legend(loc="lower right", fontsize=7)
-    shape = " x ".join(str(len(p)) for p in refine_history["grids"][-1])
-    ax.set_title(f"Refined state grid ({shape}) over Fig. 5's data\n"
-                 "grey: the paper's 9 x 9; round 1 solid, round 2 dashed", fontsize=9)
+    shape = lambda g: " x ".join(str(len(p)) for p in g)  # noqa: E731
+    rounds = ", ".join(f"round {r + 1} {['solid', 'dashed', 'dotted'][min(r, 2)]}"
+                       for r in range(len(refine_history["rounds"])))
+    ax.set_title(f"Refined state grid ({shape(refine_history['grids'][-1])}) over Fig. 5's data\n"
+                 f"grey: the starting {shape(refine_history['grids'][0])}; {rounds}", fontsize=9)
     return _save(fig, path)
 
 

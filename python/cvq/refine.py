@@ -26,6 +26,7 @@ Example::
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any, Dict, List, Optional, Tuple, Union
 
@@ -150,12 +151,14 @@ def refine(learner: Any, data: Data, *, rounds: int = ROUNDS, threshold: float =
     """
     if isinstance(rounds, bool) or not isinstance(rounds, (int, np.integer)) or rounds < 0:
         raise ValueError(f"rounds: expected a whole number >= 0, got {rounds!r}")
-    X = _states(data)
+    data = _arrays(data)  # a Dataset, or any sequence of the five arrays
+    X = np.asarray(data[0], dtype=np.float64)
     budget = _max_vertices(learner, max_vertices)
     _core.check_refinement(learner.state_grid, X, threshold, min_experiences, budget)
-    fit_args = dict(max_sweeps=max_sweeps, patience=patience, shuffle=shuffle, progress=progress)
+    fit = functools.partial(fit_until_stable, max_sweeps=max_sweeps, patience=patience, shuffle=shuffle,
+                            progress=progress)
     current = transfer(learner, learner.state_grid)
-    fits = [fit_until_stable(current, data, desc="fit round 0", **fit_args)]
+    fits = [fit(current, data, desc="fit round 0")]
     history: Dict[str, Any] = {"grids": [current.state_grid], "rounds": [], "stopped": "rounds spent"}
     for r in range(rounds):
         grid, report = refine_grid(current, X, threshold=threshold, min_experiences=min_experiences,
@@ -167,7 +170,7 @@ def refine(learner: Any, data: Data, *, rounds: int = ROUNDS, threshold: float =
                                   "no discontinuity the data support within the vertex budget")
             break
         current = transfer(current, grid)
-        fits.append(fit_until_stable(current, data, desc=f"fit round {r + 1}", **fit_args))
+        fits.append(fit(current, data, desc=f"fit round {r + 1}"))
         history["grids"].append(grid)
     history["sweeps"] = [f["sweeps"] for f in fits]
     history["converged"] = [f["converged"] for f in fits]
