@@ -345,12 +345,7 @@ impl PyLearner {
     fn __reduce__<'py>(
         slf: &Bound<'py, Self>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
-        let py = slf.py();
-        let state = slf.get().__getstate__(py)?;
-        Ok((
-            slf.get_type().getattr("from_state")?,
-            PyTuple::new(py, [state])?,
-        ))
+        super::reduce_via_from_state(slf, slf.get().__getstate__(slf.py())?)
     }
 
     fn __repr__(&self, py: Python<'_>) -> String {

@@ -5,7 +5,7 @@ use numpy::ndarray::Array2;
 use numpy::{AllowTypeChange, IntoPyArray, PyArrayLikeDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 use pyo3::IntoPyObjectExt;
 
 use crate::error::CoreError;
@@ -172,6 +172,18 @@ where
 }
 
 /// Indices as numpy's int64.
+/// `__reduce__` of a class rebuilt by its `from_state` classmethod from its `__getstate__` dict,
+/// so that pickle and copy go through the same state as the `.npz` files.
+pub fn reduce_via_from_state<'py, T: pyo3::PyClass>(
+    slf: &Bound<'py, T>,
+    state: Bound<'py, PyDict>,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+    Ok((
+        slf.as_any().get_type().getattr("from_state")?,
+        PyTuple::new(slf.py(), [state])?,
+    ))
+}
+
 pub fn as_i64(v: Vec<usize>) -> Vec<i64> {
     v.into_iter().map(|i| i as i64).collect()
 }
