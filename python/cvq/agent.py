@@ -116,17 +116,21 @@ class Agent:
         self.observation_space = observation_space
         self.action_space = action_space
 
+    def _attach(self, learner: Any, timeout: int, hysteresis: float, same_vertex: bool) -> None:
+        """Use ``learner``, with a fresh time to update on its state grid (built even without
+        timing: the core checks timeout and hysteresis once, here)."""
+        timing = _core.UpdateTiming(learner.state_grid, timeout=timeout, hysteresis=hysteresis,
+                                    same_vertex=same_vertex)
+        self.learner, self._timing = learner, timing
+        self._segmenter = Segmenter(timing if self.timing else None)
+
     def _setup(self, learner: Any, method: str, seed: Optional[int], timing: bool, timeout: int,
                hysteresis: float, same_vertex: bool) -> None:
-        self.learner = learner
         self.method = method
         self.np_random = np_random(seed)
         self.seed = None if seed is None else int(seed)
         self.timing = bool(timing)
-        # Built even without timing: the core checks timeout and hysteresis once, here.
-        self._timing = _core.UpdateTiming(learner.state_grid, timeout=timeout,
-                                          hysteresis=hysteresis, same_vertex=same_vertex)
-        self._segmenter = Segmenter(self._timing if self.timing else None)
+        self._attach(learner, timeout, hysteresis, same_vertex)
         self.history: Dict[str, Any] = {}
         self.observation_space = None
         self.action_space = None
@@ -291,10 +295,7 @@ class Agent:
                                              min_experiences=min_experiences, max_vertices=max_vertices,
                                              max_sweeps=max_sweeps, patience=patience, shuffle=shuffle,
                                              progress=progress)
-        timing = _core.UpdateTiming(learner.state_grid, timeout=self.timeout,
-                                    hysteresis=self.hysteresis, same_vertex=self.same_vertex)
-        self.learner, self._timing = learner, timing
-        self._segmenter = Segmenter(self._timing if self.timing else None)
+        self._attach(learner, self.timeout, self.hysteresis, self.same_vertex)
         fits = history.pop("fits")
         history["grids"] = [[p.tolist() for p in g.points] for g in history["grids"]]
         self.history = {**fits[-1], "refine": history}

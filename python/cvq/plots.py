@@ -76,11 +76,11 @@ def refined_grid(data, refine_history: Dict[str, Any], path) -> Path:
 
     grids = [Grid.from_points(g) for g in refine_history["grids"]]
     fig, ax = _centroid_axes(data, grids[0], size=(6.4, 5.2))
-    styles = ["-", "--", ":"]
+    styles = [("-", "solid"), ("--", "dashed"), (":", "dotted")]  # round 1, 2, 3 and later
     for r, (grid, report) in enumerate(zip(grids, refine_history["rounds"])):
         verts = grid.vertices
-        ls = styles[min(r, len(styles) - 1)]
-        for k, ins in enumerate(report["insertions"]):
+        ls = styles[min(r, len(styles) - 1)][0]
+        for ins in report["insertions"]:
             colour = "tab:orange" if ins["cause"] == "spike" else "tab:purple"
             line = ax.axvline if ins["axis"] == 0 else ax.axhline
             line(ins["position"], color=colour, lw=1.1, ls=ls, zorder=3)
@@ -94,7 +94,7 @@ def refined_grid(data, refine_history: Dict[str, Any], path) -> Path:
     ax.plot([], [], color="tab:purple", lw=2.5, label="discontinuous edge and its breakpoint")
     ax.legend(loc="lower right", fontsize=7)
     shape = lambda g: " x ".join(str(len(p)) for p in g)  # noqa: E731
-    rounds = ", ".join(f"round {r + 1} {['solid', 'dashed', 'dotted'][min(r, 2)]}"
+    rounds = ", ".join(f"round {r + 1} {styles[min(r, len(styles) - 1)][1]}"
                        for r in range(len(refine_history["rounds"])))
     ax.set_title(f"Refined state grid ({shape(refine_history['grids'][-1])}) over Fig. 5's data\n"
                  f"grey: the starting {shape(refine_history['grids'][0])}; {rounds}", fontsize=9)
