@@ -65,7 +65,7 @@ def method_summary(args: Args, setup, data, out: Path, name: str, method: str) -
     if cached.exists():
         return json.loads(cached.read_text())
     agent = make_agent(setup, method, args)
-    train(agent, data, args, refine=(method == "cvq_refined"))
+    train(agent, data, args, refined=(method == "cvq_refined"))
     path = agent.save(out / f"agent_{name}.npz")
     m = evaluate(args, setup, path)
     m["goal_vertex"] = goal_vertex_report(agent)

@@ -40,7 +40,7 @@ from cvq import _core, persist
 from cvq import refinement
 from cvq.actions import ActionSet, discrete_space_action_set, is_discrete_space
 from cvq.data import box_bounds, np_random
-from cvq.replay import fit_until_stable
+from cvq.replay import anneal, fit_until_stable
 from cvq.sb3 import SB3Protocol
 from cvq.timing import TimingSpec
 
@@ -336,6 +336,17 @@ class Agent(SB3Protocol):
         if refined is not None:  # the grid is still the refined one: keep how it came about
             self.history["refine"] = refined
         return self.history
+
+    def anneal(self, data, *, halvings: int = 5, every: int = 10, tail: int = 20,
+               shuffle: Optional[int] = None, progress: bool = False) -> Dict[str, Any]:
+        """Continue the replay of ``data`` (after :meth:`fit`) with alpha halved every ``every``
+        sweeps, ``halvings`` times, then ``tail`` sweeps at the last alpha, so that each entry of
+        the table settles on the mean of its targets rather than its last few; alpha is
+        restored afterwards. See :func:`cvq.replay.anneal`. Stored as ``history["anneal"]``."""
+        h = anneal(self.learner, self._actions.learner_data(data), halvings=halvings, every=every,
+                   tail=tail, shuffle=shuffle, progress=progress, desc=f"anneal {self.method}")
+        self.history["anneal"] = h
+        return h
 
     def refine(self, data, *, rounds: int = refinement.ROUNDS, min_experiences: int = refinement.MIN_EXPERIENCES,
                threshold: float = refinement.THRESHOLD, max_vertices: Optional[int] = None,

@@ -7,7 +7,7 @@ from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
 
-__all__ = ["arrays", "fit_until_stable"]
+__all__ = ["arrays", "fit_until_stable", "anneal"]
 
 
 def arrays(data: Any, where: str = "data") -> Tuple[np.ndarray, ...]:
@@ -60,6 +60,51 @@ def fit_until_stable(learner: Any, data: Any, *, max_sweeps: int = 300, patience
     finally:
         if bar is not None:
             bar.close()
+    return history
+
+
+def anneal(learner: Any, data: Any, *, halvings: int = 5, every: int = 10, tail: int = 20,
+           shuffle: Optional[int] = None, progress: bool = False, desc: str = "anneal") -> Dict[str, Any]:
+    """Continue the replay of ``data`` into ``learner`` with a decreasing step size: sweep k
+    (from 0) runs at ``alpha / 2**min(k // every, halvings)``, for ``every * halvings + tail``
+    sweeps (``every`` at alpha, ``every`` at alpha / 2, ..., then ``tail`` at
+    alpha / 2**halvings); the learner's own alpha is restored at the end.
+
+    Why: eq. (9) with a constant alpha makes every entry of the table an exponentially weighted
+    average of its last ~2 / alpha targets (about 9 at the paper's 0.2), in the order replayed,
+    not of all its experiences. Where two actions' values differ by less than that noise (far
+    from the goal one update interval moves the ball a few pixels, whatever the action) the
+    greedy action of eq. (6) is the noise's. Halving alpha lets each entry settle on the mean of
+    its targets (the step sizes of Robbins and Monro: their sum grows without bound, their
+    squares' does not, in the limit of many halvings). Run it after :func:`fit_until_stable`.
+
+    Sweeps are those of :func:`fit_until_stable` with ``until_stable`` False, in the recorded
+    order, or with ``shuffle`` in permutations seeded by ``shuffle + k`` for the k-th sweep of
+    the annealing. Returns ``sweeps``, ``alpha`` (per sweep), ``td`` (mean |TD error| per
+    sweep) and ``changed`` (states whose best action changed, per sweep).
+
+    Raises:
+        ValueError: ``halvings`` below 0, ``every`` or ``tail`` below 1, or bad ``data`` (as
+        :func:`fit_until_stable`); the learner is unchanged then.
+    """
+    for name, value, least in (("halvings", halvings, 0), ("every", every, 1), ("tail", tail, 1)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+            raise ValueError(f"anneal: {name} must be an integer >= {least}, got {value!r}")
+    alpha0 = learner.alpha
+    history: Dict[str, Any] = {"sweeps": 0, "alpha": [], "td": [], "changed": []}
+    try:
+        for stage in range(halvings + 1):
+            learner.alpha = alpha0 / 2.0 ** (stage if stage < halvings else halvings)
+            n = every if stage < halvings else tail
+            h = fit_until_stable(learner, data, max_sweeps=n, until_stable=False, progress=progress,
+                                 shuffle=None if shuffle is None else int(shuffle) + history["sweeps"],
+                                 desc=f"{desc} alpha={learner.alpha:.3g}")
+            history["sweeps"] += h["sweeps"]
+            history["alpha"] += [learner.alpha] * h["sweeps"]
+            history["td"] += list(h["td"])
+            history["changed"] += list(h["changed"])
+    finally:
+        learner.alpha = alpha0
     return history
 
 

@@ -27,7 +27,7 @@ Explore = Literal[EXPLORE_MODES]  # type: ignore[valid-type]
 MAX_SEED = 2**31 - 1
 #: fields that count something: at least 1 (None, where allowed, keeps a default)
 COUNTS = ("collect_frames", "timeout", "max_sweeps", "patience", "refine_min_experiences", "eval_frames",
-          "batch_starts", "workers", "fig9_frames")
+          "batch_starts", "workers", "fig9_frames", "anneal_every", "anneal_tail")
 
 
 @dataclass
@@ -94,6 +94,13 @@ class Args:
     """cvq_refined: greedy-action distance (in [0, 1]) that makes an edge discontinuous"""
     refine_min_experiences: int = refinement.MIN_EXPERIENCES
     """cvq_refined: the least start states a refined cell must hold"""
+    anneal_halvings: Optional[int] = None
+    """cvq_refined: after the fit, replay on with alpha halved this many times (``Agent.anneal``);
+    None: no annealing"""
+    anneal_every: int = 10
+    """cvq_refined: sweeps at each alpha of the annealing"""
+    anneal_tail: int = 20
+    """cvq_refined: sweeps at the annealing's last alpha"""
     goal_tolerance: Optional[float] = None
     """goal tolerance (px) of the env; None keeps the env's default"""
     eval_frames: Optional[int] = None
@@ -193,6 +200,8 @@ def check_fields(args: Args) -> None:
         raise ValueError(f"seed must be an integer from 0 to 2^31-1, got {args.seed}")
     if args.refine_rounds < 0:  # as refinement.refine checks it
         raise ValueError(f"refine_rounds must be >= 0, got {args.refine_rounds}")
+    if args.anneal_halvings is not None and args.anneal_halvings < 0:
+        raise ValueError(f"anneal_halvings must be >= 0 (or None), got {args.anneal_halvings}")
     if not 0 <= args.collect_goal_starts <= 1:
         raise ValueError(f"collect_goal_starts must be a share in [0, 1], got {args.collect_goal_starts}")
     if not 0 < args.bearing_fraction <= 1:

@@ -177,14 +177,19 @@ def make_agent(spaces_of, method: str, args: Args) -> Agent:
 
 def train(agent: Agent, data: Dataset, args: Args, refined: bool = False) -> Dict[str, Any]:
     """Offline replay of ``data`` until ``agent``'s greedy policy is stable (see Agent.fit);
-    ``refined``: its state grid refined as well (Agent.refine, ``args.refine_*``)."""
+    ``refined``: the enhanced method, its state grid refined as well (Agent.refine,
+    ``args.refine_*``) and its replay annealed (Agent.anneal, ``args.anneal_*``)."""
     shuffle = args.seed if args.shuffle else None
-    if refined:
-        return agent.refine(data, rounds=args.refine_rounds, threshold=args.refine_threshold,
-                            min_experiences=args.refine_min_experiences, max_sweeps=args.max_sweeps,
-                            patience=args.patience, shuffle=shuffle, progress=args.progress)
-    return agent.fit(data, max_sweeps=args.max_sweeps, patience=args.patience, shuffle=shuffle,
-                     progress=args.progress)
+    if not refined:
+        return agent.fit(data, max_sweeps=args.max_sweeps, patience=args.patience, shuffle=shuffle,
+                         progress=args.progress)
+    history = agent.refine(data, rounds=args.refine_rounds, threshold=args.refine_threshold,
+                           min_experiences=args.refine_min_experiences, max_sweeps=args.max_sweeps,
+                           patience=args.patience, shuffle=shuffle, progress=args.progress)
+    if args.anneal_halvings is not None:
+        agent.anneal(data, halvings=args.anneal_halvings, every=args.anneal_every, tail=args.anneal_tail,
+                     shuffle=shuffle, progress=args.progress)
+    return agent.history
 
 
 def _log(msg: str, quiet: bool) -> None:

@@ -32,11 +32,13 @@ def task_stats(meta: Dict[str, Any]) -> Dict[str, int]:
 
 def replay_summary(agent: Agent) -> Tuple[int, bool]:
     """Sweeps of offline replay and whether every fit ended stable: for a refined agent, over
-    the fits of every round (its ``history`` proper is the last fit's)."""
+    the fits of every round (its ``history`` proper is the last fit's), and with the sweeps
+    of the annealing (Agent.anneal) if it ran."""
     h = agent.history
+    annealed = h["anneal"]["sweeps"] if "anneal" in h else 0
     if "refine" in h:
-        return sum(h["refine"]["sweeps"]), all(h["refine"]["converged"])
-    return h["sweeps"], h["converged"]
+        return sum(h["refine"]["sweeps"]) + annealed, all(h["refine"]["converged"])
+    return h["sweeps"] + annealed, h["converged"]
 
 
 def method_metrics(agent: Agent, per_start: List[Dict[str, Any]], step: Dict[str, Any],
@@ -48,6 +50,10 @@ def method_metrics(agent: Agent, per_start: List[Dict[str, Any]], step: Dict[str
     m["goal_vertex"] = goal_vertex_report(agent)
     if "refine" in agent.history:
         m["refine"] = refine_report(agent)
+    if "anneal" in agent.history:
+        a = agent.history["anneal"]
+        m["anneal"] = {"sweeps": a["sweeps"], "alpha_first": a["alpha"][0], "alpha_last": a["alpha"][-1],
+                       "changed": int(sum(a["changed"]))}
     sr = run_stats(step, fps)
     m["step_response"] = {k: sr[k] for k in ("success", "time_to_goal_s", "final_error_px", "jerk", "ball_lost")}
     return m
