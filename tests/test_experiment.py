@@ -66,9 +66,12 @@ def test_quick_run_learns(quick_run):
     assert cvq_["ball_lost_rate"] < tab["ball_lost_rate"], (cvq_, tab)
     assert cvq_["jerk"] <= tab["jerk"] / 10, (cvq_["jerk"], tab["jerk"])
     assert ref["jerk"] <= tab["jerk"] / 10 and ref["ball_lost_rate"] < tab["ball_lost_rate"], (ref, tab)
-    # issue 15's frozen setting: no refinement round, so cvq_refined is cvq's learner on the same data
+    # issue 15's frozen settings: no refinement round, then the annealed replay (3 halvings of
+    # alpha, 10 sweeps each, 20 at alpha / 8) of cvq's learner on the same data
     assert ref["refine"]["vertices"] == 81 and ref["refine"]["rounds"] == []
-    assert ref["success_rate"] == cvq_["success_rate"] and ref["final_error_px"] == cvq_["final_error_px"]
+    alpha = m["config"]["alpha"]
+    assert ref["anneal"] == {**ref["anneal"], "sweeps": 50, "alpha_first": alpha, "alpha_last": alpha / 8}
+    assert ref["sweeps"] == cvq_["sweeps"] + 50
 
 
 def test_quick_run_refined_settles_on_the_goal(quick_run):

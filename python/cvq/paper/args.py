@@ -94,9 +94,10 @@ class Args:
     """cvq_refined: greedy-action distance (in [0, 1]) that makes an edge discontinuous"""
     refine_min_experiences: int = refinement.MIN_EXPERIENCES
     """cvq_refined: the least start states a refined cell must hold"""
-    anneal_halvings: Optional[int] = None
+    anneal_halvings: Optional[int] = 3
     """cvq_refined: after the fit, replay on with alpha halved this many times (``Agent.anneal``);
-    None: no annealing"""
+    None: no annealing. 3 since issue 15's round 3 (frozen on seeds 100-119, docs/refinement.md):
+    every 10 sweeps, then 20 at alpha / 8"""
     anneal_every: int = 10
     """cvq_refined: sweeps at each alpha of the annealing"""
     anneal_tail: int = 20

@@ -24,7 +24,7 @@ __all__ = ["centroid_distribution", "action_distribution", "step_response_error"
 W, H = IMAGE_SIZE
 COLORS = {"cvq": "tab:blue", "tabular": "tab:red", "cvq_refined": "tab:green"}
 LABELS = {"cvq": "continuous valued Q-learning", "tabular": "standard Q-learning",
-          "cvq_refined": "cvq_refined (issue 15: refinement off, same as cvq)"}
+          "cvq_refined": "cvq, annealed replay (the follow-up's row)"}
 
 
 def _shape(grid) -> str:
