@@ -14,15 +14,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
-import os
 import sys
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Dict, List
+from typing import Any, Dict
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from goal_study import TARGETS, evaluate, key_of, verdict  # noqa: E402
+from goal_study import evaluate, key_of, pool_report  # noqa: E402
 from refine_study import seeds_of, setup_of  # noqa: E402
 
 import cvq  # noqa: E402
@@ -73,24 +71,8 @@ def main() -> None:
     o = p.parse_args()
     variants = json.loads(o.variants)
     jobs = [(s, o.cache, variants) for s in seeds_of(o.seeds)]
-    results: List[Dict[str, Any]] = []
-    with mp.get_context("spawn").Pool(o.procs) as pool:
-        for r in pool.imap_unordered(one, jobs):
-            results.append(r)
-            tj = r["tabular"]["jerk"]
-            for name, m in [("cvq", r["cvq"])] + [(f"v{k}", m) for k, m in enumerate(r["variants"])]:
-                err = m["final_error_px"]
-                print(f"{r['seed']:4d} {name:4s} succ {m['success_rate']:4.0%} settle {m['settling_rate']:4.0%} "
-                      f"err {err if err is None else round(err, 1)} lost {m['ball_lost_rate']:4.0%} "
-                      f"jerk/tab {m['jerk'] / tj:.3f}", flush=True)
-    results.sort(key=lambda r: r["seed"])
-    tabs = [r["tabular"] for r in results]
-    print(f"\n{len(results)} seeds; targets {TARGETS}")
-    print(f"cvq : {verdict([r['cvq'] for r in results], tabs)}")
-    for k, v in enumerate(variants):
-        print(f"v{k} {v}: {verdict([r['variants'][k] for r in results], tabs)}", flush=True)
-    print(f"load {os.getloadavg()}")
-
+    pool_report(one, jobs, o.procs, lambda r: [("cvq", r["cvq"])] + [
+        (f"v{k} {v}", m) for k, (v, m) in enumerate(zip(variants, r["variants"]))])
 
 if __name__ == "__main__":
     main()

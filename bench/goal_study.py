@@ -28,7 +28,7 @@ import os
 import sys
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Dict, List, Tuple
+from typing import Any, Callable, Dict, List, Tuple
 
 import numpy as np
 
@@ -110,6 +110,29 @@ def verdict(rows: List[Dict[str, Any]], tabs: List[Dict[str, Any]]) -> str:
             f"lost max {max(lost):.0%} (<= 1%: {sum(x <= 0.01 for x in lost)}/{n}); "
             f"jerk/tab max {max(jr):.3f}; settling mean {np.mean(settle):.1%} min {min(settle):.0%} "
             f"(>= 95%: {sum(s >= 0.95 for s in settle)}/{n})")
+
+
+def pool_report(one: Callable[[Any], Dict[str, Any]], jobs: List[Any], procs: int,
+                rows: Callable[[Dict[str, Any]], List[Tuple[str, Dict[str, Any]]]]) -> List[Dict[str, Any]]:
+    """Run ``one`` over ``jobs`` in ``procs`` processes; print a line per seed and row
+    (``rows(result)``: name and summary) as each seed ends, then each row's verdict over the
+    seeds. Returns the results in seed order."""
+    results: List[Dict[str, Any]] = []
+    with mp.get_context("spawn").Pool(procs) as pool:
+        for r in pool.imap_unordered(one, jobs):
+            results.append(r)
+            for name, m in rows(r):
+                err = m["final_error_px"]
+                print(f"{r['seed']:4d} {name:8s} succ {m['success_rate']:4.0%} settle {m['settling_rate']:4.0%} "
+                      f"err {err if err is None else round(err, 1)} lost {m['ball_lost_rate']:4.0%} "
+                      f"jerk/tab {m['jerk'] / r['tabular']['jerk']:.3f}", flush=True)
+    results.sort(key=lambda r: r["seed"])
+    tabs = [r["tabular"] for r in results]
+    print(f"\n{len(results)} seeds; targets {TARGETS}")
+    for k, (name, _) in enumerate(rows(results[0])):
+        print(f"{name}: {verdict([rows(r)[k][1] for r in results], tabs)}", flush=True)
+    print(f"load {os.getloadavg()}")
+    return results
 
 
 def main() -> None:
