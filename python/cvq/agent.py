@@ -337,7 +337,7 @@ class Agent(SB3Protocol):
             self.history["refine"] = refined
         return self.history
 
-    def anneal(self, data, *, halvings: int = 5, every: int = 10, tail: int = 20,
+    def anneal(self, data, *, halvings: int = 3, every: int = 10, tail: int = 20,
                shuffle: Optional[int] = None, progress: bool = False) -> Dict[str, Any]:
         """Continue the replay of ``data`` (after :meth:`fit`) with alpha halved every ``every``
         sweeps, ``halvings`` times, then ``tail`` sweeps at the last alpha, so that each entry of
