@@ -1,11 +1,12 @@
-"""Speed of cvq/BallChase-v0: the rendered step (the ball's window), the full-frame rendered
-step and the analytic step, measured in one run.
+"""Speed of cvq/BallChase-v0: the rendered step (the ball's window, rendered on the ball's
+stage), the same window rendered from the whole scene (cvq 0.3.0's rendered step), the
+full-frame rendered step and the analytic step, measured in one run.
 
     python bench/env.py [--steps 600] [--seed 0]
 
-The three envs are stepped in lockstep with the same seeded random actions (the exploration of
+The four envs are stepped in lockstep with the same seeded random actions (the exploration of
 the paper's data collection), so that machine load affects all three alike; each resets when
-its episode ends. A second pass holds the ball at the goal (0.5 m ahead, the largest window an
+its episode ends (all four see the same episodes: their observations are equal). A second pass holds the ball at the goal (0.5 m ahead, the largest window an
 episode that reaches the goal renders). The ratios are of mean step times (throughput).
 Targets: rendered / analytic <= 2.5; the analytic step at least 5,000 steps/s through
 gymnasium.make (wrappers included).
@@ -22,13 +23,13 @@ import numpy as np
 import cvq  # noqa: F401  (registers the env)
 from cvq.envs import ENV_ID
 
-MODES = ("window", "full", "analytic")
+MODES = ("window", "scene window", "full", "analytic")
 
 
 def make_envs() -> dict[str, gym.Env]:
-    envs = {"window": gym.make(ENV_ID, camera="render"),
-            "full": gym.make(ENV_ID, camera="render"),
-            "analytic": gym.make(ENV_ID, camera="analytic")}
+    envs = {m: gym.make(ENV_ID, camera="analytic" if m == "analytic" else "render")
+            for m in MODES}
+    envs["scene window"].unwrapped._renderer.ball_alone = False  # windows of the whole scene
     envs["full"].unwrapped._windowed = False  # the whole 256 x 220 frame at every step
     return envs
 
@@ -53,11 +54,13 @@ def report(title: str, times: dict[str, list[float]]) -> None:
     mean = {m: float(np.mean(t)) for m, t in times.items()}
     print(f"{title} ({len(times['window'])} steps each)")
     for m in MODES:
-        print(f"  {m:9s} step: mean {1e3 * mean[m]:7.3f} ms, median "
+        print(f"  {m:12s} step: mean {1e3 * mean[m]:7.3f} ms, median "
               f"{1e3 * np.median(times[m]):7.3f} ms")
-    print(f"  rendered / analytic   : {mean['window'] / mean['analytic']:6.2f}x  (target <= 2.5)")
+    print(f"  rendered / analytic   : {mean['window'] / mean['analytic']:6.2f}x  (target <= 2.5; "
+          f"scene window / analytic {mean['scene window'] / mean['analytic']:.2f}x)")
     print(f"  rendered / full frame : {mean['window'] / mean['full']:6.3f}x  "
           f"(full frame / analytic {mean['full'] / mean['analytic']:.0f}x)")
+    print(f"  rendered / scene window: {mean['window'] / mean['scene window']:5.3f}x")
 
 
 def main() -> None:
@@ -81,6 +84,8 @@ def main() -> None:
     total = sum(counts.values())
     print("  windowed frames: " + ", ".join(f"{k} {v / total:.1%}" for k, v in
                                            sorted(counts.items(), key=lambda kv: -kv[1])))
+    whole = total - counts.get("window", 0) - counts.get("window (cut)", 0)
+    print(f"  whole frames in their place (the stage's): {whole} of {total} ({whole / total:.1%})")
     goal = {"ball_distance": 0.5, "ball_bearing": 0.0}
     goal_times = lockstep(envs, np.zeros((max(args.steps // 4, 1), 2), np.float32), args.seed,
                           goal)

@@ -350,7 +350,7 @@ def _window_and_full(env: BallChaseEnv) -> tuple[BallImage, BallImage, np.ndarra
     """The renderer's observation at the current pose and the segmentation of the full frame
     (with the full RGBA frame)."""
     view, ball = env._camera_view(), env.ball_in_robot_frame()
-    windowed, _ = env._renderer.observe(view, ball)
+    windowed, _ = env._renderer.observe(view, ball, env.sim.base_pose(env.task.ball))
     full = env._renderer.frame(view).copy()
     return windowed, segment_ball(full), full
 

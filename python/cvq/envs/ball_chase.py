@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from cvq.envs.camera import CameraModel, ball_in_robot_frame, ground_point
 from cvq.envs import CAMERA_MODES, GOAL, OBSERVATION_MODES
-from cvq.envs.rendering import RenderedCamera
+from cvq.envs.rendering import Pose, RenderedCamera
 from cvq.envs.robot import DiffDriveRobot
 from cvq.envs.sim import Sim
 from cvq.envs.task import BallChaseTask, real
@@ -233,7 +233,7 @@ class BallChaseEnv(gym.Env):
         self.robot.settled()
         self.task.rest(self.robot)
 
-        self._renderer = RenderedCamera(self.sim, cam)
+        self._renderer = RenderedCamera(self.sim, cam, self.task.BALL_ASSET)
         # the centroid observation renders only the window that can hold the ball (the same
         # numbers bit for bit); False renders every frame whole (a check, and the benchmark's
         # baseline). Images and the GUI always get whole frames.
@@ -352,6 +352,7 @@ class BallChaseEnv(gym.Env):
         return frame
 
     def close(self) -> None:
+        self._renderer.close()
         self.sim.close()
 
     # ------------------------------------------------------------------ extras
@@ -396,24 +397,25 @@ class BallChaseEnv(gym.Env):
         return self._renderer.frame(self._camera_view())
 
     def _poses(self) -> tuple[tuple[float, float, float], tuple[float, float, float],
-                              tuple[float, float]]:
-        """(ball centre in the robot frame, robot (x, y, yaw) in the world, ball (x, y) in the
-        world)."""
+                              Pose]:
+        """(ball centre in the robot frame, robot (x, y, yaw) in the world, the ball's pose in
+        the world as pybullet reports it)."""
         sim = self.sim
         pos, orn, rot = self.robot.pose()
-        ball = sim.base_pose(self.task.ball)[0]
-        in_robot = ball_in_robot_frame(pos, rot, ball, self.robot.base_height)
+        ball = sim.base_pose(self.task.ball)
+        in_robot = ball_in_robot_frame(pos, rot, ball[0], self.robot.base_height)
         yaw = sim.euler(orn)[2]
-        return in_robot, (pos[0], pos[1], yaw), (ball[0], ball[1])
+        return in_robot, (pos[0], pos[1], yaw), ball
 
     def _observe(self) -> tuple[Any, dict[str, Any]]:
-        ball_robot, robot_pose, ball_world = self._poses()
+        ball_robot, robot_pose, ball_pose = self._poses()
         # a whole frame whenever an image is asked for; the rendered centroid alone needs only
         # the ball's window (cvq.envs.rendering), and camera_image() renders on demand
         self._image = None
         if self.camera_mode == "render":
             self._renderer.windowed = self._windowed and self.observation_mode == "centroid"
-            ball, self._image = self._renderer.observe(self._camera_view(), ball_robot)
+            ball, self._image = self._renderer.observe(self._camera_view(), ball_robot,
+                                                       ball_pose)
         else:
             ball = self.camera.project_ball(ball_robot)
             if self.observation_mode != "centroid":
@@ -431,7 +433,7 @@ class BallChaseEnv(gym.Env):
             "ball_lost": not ball.visible,
             "goal_reached": goal,
             "ball_position": np.array(ball_robot[:2]),
-            "ball_world": np.array(ball_world),
+            "ball_world": np.array(ball_pose[0][:2]),
             "robot_pose": np.array(robot_pose),
         }
         if self.observation_mode == "centroid":

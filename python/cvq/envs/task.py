@@ -34,6 +34,7 @@ class BallChaseTask:
     """The task: the ball (``assets/ball.urdf``), the goal test, reward, termination and the
     random start; see :class:`BallChaseEnv` for what each argument means."""
 
+    BALL_ASSET = "ball.urdf"  # the renderer's ball stage loads it too
     MIN_BALL_DISTANCE = 0.3  # closer and the ball would overlap the robot's body
     WIDEST_BEARING_STEPS = 30  # bisection steps of widest_bearing: 90 / 2^30 degrees
     MAX_PUSH_SPEED = 30.0  # m/s, a hard kick; far beyond it the physics breaks down
@@ -78,7 +79,7 @@ class BallChaseTask:
         """Put the ball into ``sim``'s scene, parked far away while the robot settles (a reset
         moves it into place)."""
         self.sim = sim
-        self.ball = sim.load("ball.urdf", (40.0, 40.0, self.camera.ball_radius),
+        self.ball = sim.load(self.BALL_ASSET, (40.0, 40.0, self.camera.ball_radius),
                              lateralFriction=0.5, rollingFriction=0.003,
                              spinningFriction=0.001, restitution=0.3, linearDamping=0.05,
                              angularDamping=0.05)
