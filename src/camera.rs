@@ -519,6 +519,22 @@ impl Camera {
         }))
     }
 
+    /// Whether a frame rendered with a mesh inscribed in the ball's sphere (pybullet's, whose
+    /// vertices lie on the sphere) is sure to hold no pixel of the ball (centre `ball_robot`
+    /// in the robot frame): the ball wholly behind the camera's plane, or its elliptical image
+    /// widened by `margin` pixels wholly outside the image (the mesh images inside the
+    /// ellipse). False whenever only a rendered frame can tell: an image that is not an
+    /// ellipse (the camera inside the ball, the ball reaching behind the camera's plane), a
+    /// ball beyond the far plane (the renderer clips each fragment, in float32, and a sphere
+    /// centred beyond it may still reach it), or a NaN position.
+    pub fn ball_out_of_sight(&self, ball_robot: &Point3<f64>, margin: f64) -> Result<bool> {
+        let window = self.ball_window(ball_robot, margin)?;
+        let c = self.to_camera(ball_robot);
+        let behind = c.z <= -self.params.ball_radius; // false for NaN
+        let ellipse = matches!(self.silhouette(&c), Silhouette::Ellipse { .. });
+        Ok(behind || (ellipse && window.is_none()))
+    }
+
     /// The ball region sampled at pixel centres: the pixels whose central ray meets the ball
     /// (centre `ball_camera` in the camera frame), counted as the segmentation of a rendered
     /// frame counts them. Only the pixels inside `bounds` are visited (the whole image when
@@ -1126,6 +1142,49 @@ mod tests {
                 "margin"
             );
         }
+    }
+
+    #[test]
+    fn ball_out_of_sight_only_where_no_pixel_can_hold_the_ball() {
+        let c = cam();
+        let r = c.params().ball_radius;
+        // behind the camera, an ellipse wholly outside the image (beside and above it)
+        for p in [
+            Point3::new(-1.0, 0.0, 0.11),
+            Point3::new(1.0, 3.0, 0.11),
+            Point3::new(1.0, -3.0, 0.11),
+            Point3::new(2.0, 0.0, 3.0),
+        ] {
+            assert!(c.ball_out_of_sight(&p, 2.0).unwrap(), "{:?}", p);
+            assert_eq!(c.ball_window(&p, 2.0).unwrap(), None, "{:?}", p);
+        }
+        // seen, cut by the border, beyond the far plane, NaN, the camera inside the ball,
+        // the ball reaching behind the camera's plane: not sure
+        let eye = Point3::from(c.pose().translation.vector);
+        for p in [
+            Point3::new(0.5, 0.0, 0.11),
+            ball_at(1.0, 34.0),
+            Point3::new(25.0, 0.0, 0.11),
+            Point3::new(f64::NAN, 0.0, 0.11),
+            eye,
+            Point3::new(0.0, 0.5, eye.z),
+        ] {
+            assert!(!c.ball_out_of_sight(&p, 2.0).unwrap(), "{:?}", p);
+        }
+        // the margin counts: an ellipse just off the left border is out of sight with no
+        // margin, in sight with a wide one
+        let mut y = 0.5;
+        while c
+            .ball_window(&Point3::new(1.0, y, r), 0.0)
+            .unwrap()
+            .is_some()
+        {
+            y += 1e-3;
+        }
+        let p = Point3::new(1.0, y, r);
+        assert!(c.ball_out_of_sight(&p, 0.0).unwrap());
+        assert!(!c.ball_out_of_sight(&p, 10.0).unwrap());
+        assert_eq!(c.ball_out_of_sight(&p, -1.0).unwrap_err().arg, "margin");
     }
 
     #[test]

@@ -376,11 +376,12 @@ def test_window_equals_full_frame_on_1000_poses(analytic_env: BallChaseEnv) -> N
             assert np.abs(crop.astype(int) - ref).max() <= 1
             assert segment_window(crop, w, IMAGE_SIZE) == segment_window(ref, w, IMAGE_SIZE)
     counts = renderer.counts
-    # the windows did the work, balls cut by the border included; full frames where the
-    # model saw no ball (a third of the poses put it out of view) or the window found none
+    # the windows did the work, balls cut by the border included; no frame at all where the
+    # model proves the ball out of sight (a third of the poses put it out of view), whole
+    # frames where it cannot tell
     assert counts["window"] > 400 and counts["window (cut)"] > 100, counts
-    assert counts["window"] + counts["window (cut)"] + counts["unpredicted"] + counts["missed"] \
-        == 1000, counts
+    assert counts["window"] + counts["window (cut)"] + counts["unpredicted"] \
+        + counts["empty window"] + counts["out of sight"] == 1000, counts
 
 
 @pytest.mark.parametrize("distance", [0.3, 0.4, 0.5, 0.8, 1.5, 3.0, 6.0, 12.0, 20.0])
@@ -424,8 +425,9 @@ def test_window_of_a_ball_partly_out_of_view(analytic_env: BallChaseEnv) -> None
 
 def test_window_falls_back_to_the_full_frame(analytic_env: BallChaseEnv,
                                              monkeypatch: pytest.MonkeyPatch) -> None:
-    """A window that misses part of the ball (here: made too small, or moved off it) is
-    caught by its edges or by finding nothing, and the full frame is rendered instead."""
+    """A window that misses part of the ball (here: made too small) is caught by its edges,
+    and the whole frame is rendered instead. (A window with no ball pixel is trusted: it holds
+    the ellipse, inside which pybullet's sphere images; test_rendering.py checks that.)"""
     env = analytic_env
     env.reset(seed=0, options={"ball_distance": 1.0, "ball_bearing": 5.0})
     renderer = env._renderer
@@ -435,10 +437,7 @@ def test_window_falls_back_to_the_full_frame(analytic_env: BallChaseEnv,
         w = true_window(ball_robot, margin)
         return w._replace(x0=w.x0 + 6, width=w.width - 12)
 
-    def moved(ball_robot, margin=2.0):
-        return true_window(ball_robot, margin)._replace(x0=0, y0=0)
-
-    for rule, reason in [(shrunk, "edge"), (moved, "missed")]:
+    for rule, reason in [(shrunk, "edge")]:
         monkeypatch.setattr(type(env.camera), "ball_window",
                             lambda self, b, m=2.0, rule=rule: rule(b, m))
         renderer.counts.clear()

@@ -125,3 +125,50 @@ def test_the_stage_opens_on_first_use_and_closes_with_the_env() -> None:
     image_env.step(np.zeros(2, np.float32))
     assert image_env._renderer._stage is None  # whole frames of the scene only
     image_env.close()
+
+
+def sphere_mask(camera, ball_robot) -> np.ndarray:
+    """The pixels whose central ray meets the ball's sphere, literally (float64)."""
+    c = camera.robot_to_camera(np.asarray(ball_robot, float))
+    u = (np.arange(WIDTH) + 0.5 - camera.cx) / camera.fx
+    v = (np.arange(HEIGHT) + 0.5 - camera.cy) / camera.fy
+    d = np.stack(np.broadcast_arrays(u[None, :], v[:, None], 1.0), axis=-1)
+    dot = d @ c
+    return (dot > 0) & (dot ** 2 >= (c @ c - camera.ball_radius ** 2) * (d * d).sum(-1))
+
+
+def test_no_ball_pixel_where_the_model_sees_none(env: BallChaseEnv) -> None:
+    """pybullet's sphere is inscribed in the ball: on 2,000 seeded poses (in view, cut by the
+    border, beside, behind the camera, beside it at its plane, from touching the robot to
+    20 m), every rendered ball pixel is a pixel of the sphere; and where the renderer skips
+    the whole frame ("out of sight", "empty window") the whole frame, of the stage and of the
+    scene, holds no ball pixel."""
+    rng = np.random.default_rng(2016)
+    renderer, camera = env._renderer, env.camera
+    renderer.counts.clear()
+    skipped = 0
+    for k in range(2000):
+        if k % 2:
+            _pose(env, rng)
+        else:  # anywhere around the robot
+            env.reset(seed=int(rng.integers(1 << 30)))
+            for _ in range(int(rng.integers(0, 4))):
+                env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+            env.place_ball(float(np.exp(rng.uniform(np.log(0.3), np.log(20.0)))),
+                           rng.uniform(-180, 180))
+        view, pose, ball = env._camera_view(), ball_pose(env), env.ball_in_robot_frame()
+        stage = renderer._image_of_the_ball(pose)(WIDTH, HEIGHT, view, renderer.projection)
+        mask = ball_mask(stage)
+        assert not (mask & ~sphere_mask(camera, ball)).any(), (k, ball)
+        before = renderer.counts.copy()
+        seen, _ = renderer.observe(view, ball, pose)
+        reason, = (renderer.counts - before).keys()
+        if reason in ("out of sight", "empty window"):
+            skipped += 1
+            assert not mask.any(), (k, reason, ball)
+            scene = renderer.frame(view)
+            assert not ball_mask(scene).any() and seen == segment_ball(scene), (k, reason)
+    counts = renderer.counts
+    assert counts["out of sight"] > 500 and skipped == counts["out of sight"] + \
+        counts["empty window"], counts
+    assert counts["window"] > 500 and counts["window (cut)"] > 100, counts

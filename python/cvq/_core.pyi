@@ -1067,6 +1067,29 @@ class Camera:
             ValueError: ``margin`` out of range.
         """
 
+    def ball_out_of_sight(self, ball_robot: _Vec3, margin: float = 2.0) -> bool:
+        """Whether a frame rendered with a mesh inscribed in the ball's sphere holds no pixel
+        of the ball, for sure.
+
+        pybullet's TinyRenderer draws the sphere as the convex hull of points on it, which
+        images inside the sphere's ellipse; so when the ball lies wholly behind the camera's
+        plane, or its ellipse widened by ``margin`` pixels lies wholly outside the image, no
+        pixel can be ball. False whenever only a rendered frame can tell: an image that is not
+        an ellipse (the camera inside the ball, the ball reaching behind the camera's plane),
+        a ball beyond the far plane, a NaN position.
+
+        Args:
+            ball_robot: the ball centre in the robot frame, 3 numbers.
+            margin: pixels added on every side of the ellipse's bounding box, in ``[0, 1e6)``;
+                2 (float32 rounding in the renderer is far below a pixel).
+
+        Returns:
+            True when no pixel can hold the ball.
+
+        Raises:
+            cvq.ArgumentError: ``margin`` out of range.
+        """
+
     def window_projection(self, window: tuple[int, int, int, int],
                           pixel_centres: bool = True) -> list[float]:
         """pybullet's projection matrix (column-major, 16 floats) that renders only ``window``.

@@ -249,6 +249,14 @@ impl PyCamera {
         Ok(w.map(|w| (w.x0, w.y0, w.width, w.height, w.inside)))
     }
 
+    #[doc = pydoc!("Camera.ball_out_of_sight")]
+    #[pyo3(signature = (ball_robot, margin = 2.0))]
+    fn ball_out_of_sight(&self, ball_robot: [f64; 3], margin: f64) -> PyResult<bool> {
+        Ok(self
+            .inner
+            .ball_out_of_sight(&Point3::from(ball_robot), margin)?)
+    }
+
     #[doc = pydoc!("Camera.window_projection")]
     #[pyo3(signature = (window, pixel_centres = true))]
     fn window_projection(&self, window: [i64; 4], pixel_centres: bool) -> PyResult<Vec<f64>> {

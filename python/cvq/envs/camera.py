@@ -175,6 +175,13 @@ class CameraModel:
         w = self.core.ball_window(ball_robot, margin)
         return None if w is None else Window(*w)
 
+    def ball_out_of_sight(self, ball_robot: _Vec3, margin: float = 2.0) -> bool:
+        """Whether a frame rendered with a mesh inscribed in the ball's sphere (pybullet's) is
+        sure to hold no pixel of the ball: wholly behind the camera's plane, or its ellipse
+        widened by ``margin`` pixels wholly outside the image. False whenever only a rendered
+        frame can tell (an image that is not an ellipse, a ball beyond the far plane)."""
+        return self.core.ball_out_of_sight(ball_robot, margin)
+
     # ---------------------------------------------------------------- pybullet
     def view_matrix(self, base_position: _Vec3, base_orientation: Sequence[float],
                     base_height: float = 0.0) -> list[float]:

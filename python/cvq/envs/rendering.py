@@ -1,51 +1,24 @@
 """The rendered camera of cvq/BallChase-v0: pybullet's TinyRenderer draws the robot camera's
-frame and colour segmentation finds the ball in it.
+frame and colour segmentation finds the ball in it (docs/environment.md, "Rendering only the
+ball's window", says why each rule holds and what the tests check).
 
-The observation needs only the ball's pixels, and a TinyRenderer frame costs in proportion to
-its pixels, so when the centroid is all that is asked for, :class:`RenderedCamera` renders only
-the window of the frame that can hold the ball (as the Hitachi IP5000 of the paper tracked the
-ball in a window). The window comes from the camera model: the bounding box of the ball's
-elliptical image at the current pose (:meth:`CameraModel.ball_window`), widened by
-``MARGIN`` pixels and clipped to the image. pybullet renders it at its own size through the
-off-centre projection of that sub-rectangle (:meth:`CameraModel.window_projection`), and the
-segmentation counts its pixels in the frame's coordinates (:func:`segment_window`). With whole
-pixel corners TinyRenderer gives the pixels of the full frame's crop up to float32 rounding:
-a shade may differ by one unit, and, rarely, a pixel on the ball's outline may flip between
-ball and floor. The centroid, area, visibility and ``fully_in_view`` are the full frame's on
-every pose the tests try, but not on every frame: over the reproduction's rendered batch runs
-(60,000 frames, mostly with the large ball at the goal) some frames differ by one pixel of
-area, which moves final centroids by about 3e-4 px (success counts unchanged).
+For the centroid observation :class:`RenderedCamera` renders only the window of the frame that
+can hold the ball (:meth:`CameraModel.ball_window`: the bounding box of the ball's elliptical
+image plus ``MARGIN`` pixels, clipped to the image), through the off-centre projection of that
+sub-rectangle, and segments it in the frame's coordinates (:func:`segment_window`). The window
+is rendered from a :class:`BallStage`, a window-less client holding the ball alone: nothing
+else in the scene can change a ball pixel, and a pixel of the stage costs far less than one of
+the scene. pybullet's sphere is a polyhedron inscribed in the sphere, so its image lies inside
+the model's ellipse: a window with no ball pixel, or an ellipse wholly off the image
+(:meth:`CameraModel.ball_out_of_sight`), proves the frame empty. The stage's whole frame is
+rendered when the model cannot tell (``"unpredicted"``) or a ball pixel lies on an inner edge
+of the window (``"edge"``); :attr:`RenderedCamera.counts` counts what each observation did.
+Images (``camera_image()``, the image observations, ``render()``) are whole frames of the scene.
 
-The window is rendered from a stage of its own (:class:`BallStage`): a window-less pybullet
-client holding the ball alone, placed at the ball's pose before every observation. Nothing else
-in the scene can change a ball pixel: the robot's parts never enter the camera's view (they sit
-below and behind its field of view, rigidly, on the body that carries the camera) and the floor
-lies behind every visible point of the ball (a ray from the camera, above the floor, reaches
-the ball's visible surface before it could reach the floor). The ball's pixels are then the
-full scene's, bit for bit (the same triangles through the same matrices), while a pixel of the
-full scene costs TinyRenderer far more than one of the stage: the floor's two triangles cover
-every pixel and cross the camera's plane, so each pixel is clipped, shaded and tested again
-under them, and the robot's ~450 triangles go through the vertex shader at every call
-(measured: a window of the goal ball 2.6 -> 0.9 ms, a 32 x 32 window 0.52 -> 0.20 ms, the whole
-frame 14 -> 2 ms; docs/environment.md "Speed"). Images (``camera_image()``, the image
-observations, ``render()``) are rendered from the full scene.
-
-The window is trusted only when nothing could lie outside it; otherwise the stage's whole frame
-is rendered (the reasons are counted in :attr:`RenderedCamera.counts`):
-
-* ``"unpredicted"``: the model does not see the ball, or its image is not an ellipse (the
-  camera inside the ball, the ball reaching behind the camera's plane);
-* ``"edge"``: a ball pixel lies on an edge of the window inside the image (the ball may go on
-  beyond it);
-* ``"missed"``: no ball pixel in the window.
-
-The ball's image is one convex region (minus anything in front of it), so a window whose
-edges hold no ball pixel while its inside holds some contains all of it. A ball cut by the
-image border is windowed too: its window is clipped to the image, and an edge of the window on
-the image border is the border itself (a ball pixel there makes ``fully_in_view`` false, as in
-the full frame). Balls cut by the border are about one frame in eight of random exploration;
-rendering those whole would cost more than all the windows together. Windows of cut balls
-are counted as ``"window (cut)"``.
+TinyRenderer computes in float32 and the window goes through another matrix, so on rare frames
+a pixel on the ball's outline falls on the other side of it in the window (about one frame in
+3,000 of random exploration): the observation is the full frame's bit for bit on every pose the
+tests try, not on every frame.
 """
 from __future__ import annotations
 
@@ -61,6 +34,9 @@ from cvq.envs.camera import BallImage, CameraModel, segment_ball, segment_window
 from cvq.envs.sim import Sim
 
 __all__ = ["BallStage", "RenderedCamera"]
+
+# the segmentation of a frame without the ball
+_NO_BALL = segment_ball(np.full((1, 1, 4), 255, np.uint8))
 
 #: a body's pose in the world as pybullet reports it: position, quaternion (x, y, z, w)
 Pose = tuple[Sequence[float], Sequence[float]]
@@ -130,14 +106,21 @@ class RenderedCamera:
         image = self._image_of_the_ball(ball_pose)
         window = self.camera.ball_window(ball_robot, self.MARGIN)
         if window is None:
+            if self.camera.ball_out_of_sight(ball_robot, self.MARGIN):
+                self.counts["out of sight"] += 1
+                return _NO_BALL, None
             reason = "unpredicted"
         else:
             rgba = image(window.width, window.height, view, self.camera.window_projection(window))
             ball, edge = segment_window(rgba, window, self.size)
-            if not edge and ball.visible:
-                self.counts["window" if ball.fully_in_view else "window (cut)"] += 1
+            if not edge:
+                # no ball pixel on an inner edge: the window holds the ball's whole image, or
+                # holding none of it proves the frame empty (the mesh images inside the
+                # ellipse, which the window holds)
+                self.counts[("window" if ball.fully_in_view else "window (cut)")
+                            if ball.visible else "empty window"] += 1
                 return ball, None
-            reason = "edge" if edge else "missed"
+            reason = "edge"
         self.counts[reason] += 1
         return segment_ball(image(*self.size, view, self.projection)), None
 
