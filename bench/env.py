@@ -1,13 +1,17 @@
 """Speed of cvq/BallChase-v0: the rendered step (the ball's window, rendered on the ball's
-stage), the same window rendered from the whole scene (cvq 0.3.0's rendered step), the
+stage), the same windows rendered from the whole scene (cvq 0.3.0's windows), the
 full-frame rendered step and the analytic step, measured in one run.
 
     python bench/env.py [--steps 600] [--seed 0]
 
 The four envs are stepped in lockstep with the same seeded random actions (the exploration of
-the paper's data collection), so that machine load affects all three alike; each resets when
-its episode ends (all four see the same episodes: their observations are equal). A second pass holds the ball at the goal (0.5 m ahead, the largest window an
-episode that reaches the goal renders). The ratios are of mean step times (throughput).
+the paper's data collection), so that machine load affects all four alike; each resets when
+its episode ends (all four see the same episodes: the actions do not depend on what they
+observe). The observations of the windowed envs are compared with the full frame's, frame by
+frame, and the frames that differ are counted (float32 rounding can put a pixel on the ball's
+outline on the other side of it in a window: docs/environment.md). A second pass holds the
+ball at the goal (0.5 m ahead, the largest window an episode that reaches the goal renders).
+The ratios are of mean step times (throughput).
 Targets: rendered / analytic <= 2.5; the analytic step at least 5,000 steps/s through
 gymnasium.make (wrappers included).
 """
@@ -35,22 +39,27 @@ def make_envs() -> dict[str, gym.Env]:
 
 
 def lockstep(envs: dict[str, gym.Env], actions: np.ndarray, seed: int,
-             options: dict | None = None) -> dict[str, list[float]]:
-    """Seconds per step of each env over ``actions``, stepped in turn."""
+             options: dict | None = None) -> tuple[dict[str, list[float]], dict[str, int]]:
+    """Seconds per step of each env over ``actions``, stepped in turn, and for each rendered
+    env the number of steps whose observation differs from the full frame's."""
     times: dict[str, list[float]] = {m: [] for m in envs}
+    differ = {m: 0 for m in envs if m not in ("full", "analytic")}
     for m, env in envs.items():
         env.reset(seed=seed, options=options)
     for a in actions:
+        obs = {}
         for m, env in envs.items():
             t = time.perf_counter()
-            _, _, term, trunc, _ = env.step(a)
+            obs[m], _, term, trunc, _ = env.step(a)
             times[m].append(time.perf_counter() - t)
             if term or trunc:
                 env.reset(options=options)
-    return times
+        for m in differ:
+            differ[m] += obs[m].tobytes() != obs["full"].tobytes()
+    return times, differ
 
 
-def report(title: str, times: dict[str, list[float]]) -> None:
+def report(title: str, times: dict[str, list[float]], differ: dict[str, int]) -> None:
     mean = {m: float(np.mean(t)) for m, t in times.items()}
     print(f"{title} ({len(times['window'])} steps each)")
     for m in MODES:
@@ -61,6 +70,8 @@ def report(title: str, times: dict[str, list[float]]) -> None:
     print(f"  rendered / full frame : {mean['window'] / mean['full']:6.3f}x  "
           f"(full frame / analytic {mean['full'] / mean['analytic']:.0f}x)")
     print(f"  rendered / scene window: {mean['window'] / mean['scene window']:5.3f}x")
+    print("  observations that differ from the full frame's: " + ", ".join(
+        f"{m} {n} of {len(times[m])}" for m, n in differ.items()))
 
 
 def main() -> None:
@@ -77,19 +88,20 @@ def main() -> None:
     lockstep(envs, rng.uniform(-1, 1, (20, 2)).astype(np.float32), args.seed)  # warm up
     renderer = envs["window"].unwrapped._renderer
     renderer.counts.clear()
-    random_times = lockstep(envs, rng.uniform(-1, 1, (args.steps, 2)).astype(np.float32),
-                            args.seed)
-    report("random actions from the env's random starts", random_times)
+    random_times, differ = lockstep(envs, rng.uniform(-1, 1, (args.steps, 2)).astype(np.float32),
+                                    args.seed)
+    report("random actions from the env's random starts", random_times, differ)
     counts = dict(renderer.counts)
     total = sum(counts.values())
     print("  windowed frames: " + ", ".join(f"{k} {v / total:.1%}" for k, v in
                                            sorted(counts.items(), key=lambda kv: -kv[1])))
-    whole = total - counts.get("window", 0) - counts.get("window (cut)", 0)
-    print(f"  whole frames in their place (the stage's): {whole} of {total} ({whole / total:.1%})")
+    # "out of sight" and "empty window" render no whole frame: the model proves it empty
+    whole = counts.get("unpredicted", 0) + counts.get("edge", 0)
+    print(f"  whole frames rendered (the stage's): {whole} of {total} ({whole / total:.1%})")
     goal = {"ball_distance": 0.5, "ball_bearing": 0.0}
-    goal_times = lockstep(envs, np.zeros((max(args.steps // 4, 1), 2), np.float32), args.seed,
-                          goal)
-    report("ball held at the goal, 0.5 m ahead", goal_times)
+    goal_times, differ = lockstep(envs, np.zeros((max(args.steps // 4, 1), 2), np.float32),
+                                  args.seed, goal)
+    report("ball held at the goal, 0.5 m ahead", goal_times, differ)
     for env in envs.values():
         env.close()
 
