@@ -11,7 +11,8 @@ observe). The observations of the windowed envs are compared with the full frame
 frame, and the frames that differ are counted (float32 rounding can put a pixel on the ball's
 outline on the other side of it in a window: docs/environment.md). A second pass holds the
 ball at the goal (0.5 m ahead, the largest window an episode that reaches the goal renders).
-The ratios are of mean step times (throughput).
+The ratios are of mean step times (throughput), by wall clock and by the thread's CPU
+time.
 Targets: rendered / analytic <= 2.5; the analytic step at least 5,000 steps/s through
 gymnasium.make (wrappers included).
 """
@@ -38,20 +39,29 @@ def make_envs() -> dict[str, gym.Env]:
     return envs
 
 
+#: the two clocks of a step: wall time, and the CPU time of the thread (pybullet's DIRECT client
+#: renders in it), which a loaded machine inflates far less (a niced process waits for its
+#: turn between slices, and a longer step waits more often)
+CLOCKS = {"wall": time.perf_counter, "cpu": time.thread_time}
+
+
 def lockstep(envs: dict[str, gym.Env], actions: np.ndarray, seed: int,
-             options: dict | None = None) -> tuple[dict[str, list[float]], dict[str, int]]:
-    """Seconds per step of each env over ``actions``, stepped in turn, and for each rendered
-    env the number of steps whose observation differs from the full frame's."""
-    times: dict[str, list[float]] = {m: [] for m in envs}
+             options: dict | None = None) -> tuple[dict[str, dict[str, list[float]]],
+                                                   dict[str, int]]:
+    """Seconds per step of each env over ``actions`` by each clock (``times[clock][mode]``),
+    stepped in turn, and for each windowed env the number of steps whose observation differs
+    from the full frame's."""
+    times: dict[str, dict[str, list[float]]] = {c: {m: [] for m in envs} for c in CLOCKS}
     differ = {m: 0 for m in envs if m not in ("full", "analytic")}
     for m, env in envs.items():
         env.reset(seed=seed, options=options)
     for a in actions:
         obs = {}
         for m, env in envs.items():
-            t = time.perf_counter()
+            t = {c: clock() for c, clock in CLOCKS.items()}
             obs[m], _, term, trunc, _ = env.step(a)
-            times[m].append(time.perf_counter() - t)
+            for c, clock in CLOCKS.items():
+                times[c][m].append(clock() - t[c])
             if term or trunc:
                 env.reset(options=options)
         for m in differ:
@@ -59,19 +69,21 @@ def lockstep(envs: dict[str, gym.Env], actions: np.ndarray, seed: int,
     return times, differ
 
 
-def report(title: str, times: dict[str, list[float]], differ: dict[str, int]) -> None:
-    mean = {m: float(np.mean(t)) for m, t in times.items()}
-    print(f"{title} ({len(times['window'])} steps each)")
+def report(title: str, times: dict[str, dict[str, list[float]]], differ: dict[str, int]) -> None:
+    print(f"{title} ({len(times['wall']['window'])} steps each)")
     for m in MODES:
-        print(f"  {m:12s} step: mean {1e3 * mean[m]:7.3f} ms, median "
-              f"{1e3 * np.median(times[m]):7.3f} ms")
-    print(f"  rendered / analytic   : {mean['window'] / mean['analytic']:6.2f}x  (target <= 2.5; "
-          f"scene window / analytic {mean['scene window'] / mean['analytic']:.2f}x)")
-    print(f"  rendered / full frame : {mean['window'] / mean['full']:6.3f}x  "
-          f"(full frame / analytic {mean['full'] / mean['analytic']:.0f}x)")
-    print(f"  rendered / scene window: {mean['window'] / mean['scene window']:5.3f}x")
+        print(f"  {m:12s} step: wall mean {1e3 * np.mean(times['wall'][m]):7.3f} ms, median "
+              f"{1e3 * np.median(times['wall'][m]):7.3f} ms; CPU mean "
+              f"{1e3 * np.mean(times['cpu'][m]):7.3f} ms")
+    for c in CLOCKS:
+        mean = {m: float(np.mean(t)) for m, t in times[c].items()}
+        print(f"  {c}: rendered / analytic {mean['window'] / mean['analytic']:.2f}x (target <= "
+              f"2.5; scene window / analytic {mean['scene window'] / mean['analytic']:.2f}x), "
+              f"rendered / full frame {mean['window'] / mean['full']:.3f}x (full frame / "
+              f"analytic {mean['full'] / mean['analytic']:.0f}x), rendered / scene window "
+              f"{mean['window'] / mean['scene window']:.3f}x")
     print("  observations that differ from the full frame's: " + ", ".join(
-        f"{m} {n} of {len(times[m])}" for m, n in differ.items()))
+        f"{m} {n} of {len(times['wall'][m])}" for m, n in differ.items()))
 
 
 def main() -> None:
