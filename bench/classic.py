@@ -217,43 +217,67 @@ def has_simplex() -> bool:
     return "interpolation" in inspect.signature(Agent).parameters
 
 
-def simplex_grid(low, high, num) -> Optional[Any]:
-    """HOOK: a ``cvq.Grid`` with simplex (Kuhn) interpolation, or None while the core has none."""
-    try:
-        return cvq.Grid(low, high, num, interpolation="simplex")
-    except TypeError:
-        return None
+#: the queries timed by :func:`query_cost`: the contribution values alone (eq. 2-3, or the
+#: simplex's n + 1) and the learner's queries, each on a batch of states through the Python API
+QUERIES = ("weights", "q_value", "greedy_action", "max_q", "update")
 
 
-def update_cost(ns: Sequence[int] = range(2, 9), experiences: int = 2000, per_axis: int = 4,
-                repeats: int = 3) -> List[Dict[str, Any]]:
-    """Seconds per eq. (9) update of ContinuousQ on a grid of ``per_axis`` points per axis
-    over n = 2 ... 8 axes (one 5-point action axis), multilinear against simplex when the core
-    has it: the same random experiences, the two timed alternately in one run, the best of
-    ``repeats`` sweeps each (issue 17: simplex at n = 6 should be at least 4x cheaper)."""
+def query_cost(ns: Sequence[int] = range(2, 9), per_axis: int = 4, rounds: int = 100,
+               call_s: float = 2e-4, max_batch: int = 500) -> List[Dict[str, Any]]:
+    """Microseconds per state of each query in :data:`QUERIES` (eq. 2-3, 5, 6-7, 8, 9) on a
+    ContinuousQ over ``per_axis`` points per axis, n = 2 ... 8 axes and one 5-point action
+    axis, a seeded random table (greedy actions differ between vertices, as after learning);
+    multilinear against simplex: the same random batch, the best of ``rounds`` calls of each,
+    the two kinds alternating call by call (issue 17: simplex at n = 6 should be at least 4x
+    cheaper). A call's batch is sized so that the call lasts about ``call_s`` (0.2 ms), well
+    inside a scheduler time slice: on a loaded machine some calls of each kind then run
+    unpreempted and the best is the query's own cost. Calls of a fixed 2000 updates (the
+    earlier ``update_cost``) outlasted a slice from n = 6 on, so each also timed the other
+    processes' slices: the 15x jump from n = 5 to n = 6 it showed."""
     rng = np.random.default_rng(0)
     actions = cvq.Grid([0.0], [1.0], 5)
     rows = []
     for n in ns:
-        grids = {"multilinear": cvq.Grid(np.zeros(n), np.ones(n), per_axis)}
-        simplex = simplex_grid(np.zeros(n), np.ones(n), per_axis)
-        if simplex is not None:
-            grids["simplex"] = simplex
-        x, x_next = rng.random((experiences, n)), rng.random((experiences, n))
-        u, r = rng.random((experiences, 1)), rng.random(experiences)
-        learners = {k: cvq.ContinuousQ(g, actions, alpha=0.2, gamma=0.9) for k, g in grids.items()}
-        best = dict.fromkeys(learners, math.inf)
-        for _ in range(repeats):
-            for k, learner in learners.items():
-                t0 = time.perf_counter()
-                learner.fit(x, u, r, x_next, epochs=1)
-                best[k] = min(best[k], (time.perf_counter() - t0) / experiences)
-        row: Dict[str, Any] = {"n": n, "vertices": len(grids["multilinear"]),
-                               **{f"{k}_us": v * 1e6 for k, v in best.items()}}
-        if "simplex" in best:
-            row["multilinear_over_simplex"] = best["multilinear"] / best["simplex"]
+        x, x_next = rng.random((max_batch, n)), rng.random((max_batch, n))
+        u, r = rng.random((max_batch, 1)), rng.random(max_batch)
+        learners = {}
+        for kind in ("multilinear", "simplex"):
+            learners[kind] = cvq.ContinuousQ(cvq.Grid(np.zeros(n), np.ones(n), per_axis, interpolation=kind),
+                                             actions, alpha=0.2, gamma=0.9)
+            learners[kind].q = np.random.default_rng(n).uniform(-1, 1, learners[kind].q.shape)
+        calls = {"weights": lambda l, b: l.state_grid.weights(x[:b]),
+                 "q_value": lambda l, b: l.q_value(x[:b], u[:b]),
+                 "greedy_action": lambda l, b: l.greedy_action(x[:b]), "max_q": lambda l, b: l.max_q(x[:b]),
+                 "update": lambda l, b: l.update_batch(x[:b], u[:b], r[:b], x_next[:b])}
+
+        def seconds(q: str, learner: Any, b: int) -> float:
+            t0 = time.perf_counter()
+            calls[q](learner, b)
+            return time.perf_counter() - t0
+
+        row: Dict[str, Any] = {"n": n, "vertices": per_axis ** n}
+        for q in QUERIES:
+            # the batch from the slower kind's best of a few calls of 16 states
+            per_state = min(seconds(q, learners["multilinear"], 16) for _ in range(5)) / 16
+            b = int(min(max(call_s / per_state, 16), max_batch))
+            best = dict.fromkeys(learners, math.inf)
+            for _ in range(rounds):
+                for kind, learner in learners.items():
+                    best[kind] = min(best[kind], seconds(q, learner, b) / b)
+            row[q] = {"multilinear_us": best["multilinear"] * 1e6, "simplex_us": best["simplex"] * 1e6,
+                      "ratio": best["multilinear"] / best["simplex"], "batch": b}
         rows.append(row)
     return rows
+
+
+def format_query_cost(rows: Sequence[Dict[str, Any]]) -> str:
+    """The per-n ratios multilinear / simplex of :func:`query_cost`, one column per query."""
+    lines = ["| n | vertices | " + " | ".join(QUERIES) + " |", "|---|---|" + "---|" * len(QUERIES)]
+    for row in rows:
+        lines.append(f"| {row['n']} | {row['vertices']} | " + " | ".join(
+            f"{row[q]['multilinear_us']:.2f} / {row[q]['simplex_us']:.2f} = {row[q]['ratio']:.1f}x"
+            for q in QUERIES) + " |")
+    return "\n".join(lines)
 
 
 SKIP_REASONS = {
@@ -333,10 +357,15 @@ def _cvq_predictor(task: Task, agent: Agent):
     return agent
 
 
+#: the cvq methods that meet a Discrete task as a Discrete action set (Grid.discrete), not as
+#: the rounded Box of DiscreteAsBox; cvq and cvq_timeout5 keep the relaxation they were run with
+_ON_SETS = ("cvq_discrete", "cvq_simplex")
+
+
 def run_cvq_offline(out: Path, task: Task, method: str, seed: int, frames: int) -> Dict[str, Any]:
     data, _, timing = random_data(out, task, seed, frames, "cvq_timeout5" if method == "cvq_timeout5" else "cvq")
     env = task.make()
-    if task.discrete and method != "cvq_discrete":
+    if task.discrete and method not in _ON_SETS:
         env = DiscreteAsBox(env)
     agent = cvq_agent(task, env, method, seed)
     env.close()
@@ -398,7 +427,7 @@ METHODS: Dict[str, Method] = {m.name: m for m in (
            "docs/classic.md); its own data set"),
     Method("cvq_simplex", run_cvq_offline, _PAPER + ', interpolation="simplex"; the cvq data set'),
     Method("cvq_discrete", run_cvq_offline, _PAPER + "; Discrete action set; the cvq data set", on="discrete"),
-    Method("cvq_online", run_cvq_online, _PAPER + "; Agent.learn defaults", on="box"),
+    Method("cvq_online", run_cvq_online, _PAPER + "; Agent.learn defaults"),
     Method("tiles", _peer("run_tiles"), "mushroom-rl TrueOnlineSARSALambda on Tiles (classic_peers.TILES)"),
     Method("bc", _peer("run_d3rlpy"), "d3rlpy BC(Config) defaults; the cvq data set's frames"),
     Method("iql", _peer("run_d3rlpy"), "d3rlpy IQLConfig defaults; the cvq data set's frames", on="box"),
@@ -497,13 +526,15 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     ap.add_argument("--budgets", default="", help="replace every tier's frame budgets (e.g. 2000 for a smoke run)")
     ap.add_argument("--no-resume", action="store_true", help="redo cells whose JSON exists")
     ap.add_argument("--report", action="store_true", help="only rebuild the table from the JSON files")
-    ap.add_argument("--update-cost", action="store_true",
-                    help="only time eq. (9) updates, multilinear against simplex, n = 2 ... 8 (<out>/update_cost.json)")
+    ap.add_argument("--update-cost", "--query-cost", action="store_true", dest="query_cost",
+                    help="only time queries and updates (eq. 2-3, 5, 6-7, 8, 9), multilinear against simplex, "
+                         "n = 2 ... 8 (<out>/query_cost.json); prints us per state and the ratios")
     a = ap.parse_args(argv)
-    if a.update_cost:
-        rows = update_cost()
-        write_result(a.out / "update_cost.json", {"rows": rows, "simplex": simplex_grid([0], [1], 2) is not None})
-        print("\n".join(str(r) for r in rows))
+    if a.query_cost:
+        rows = query_cost()
+        write_result(a.out / "query_cost.json", {"rows": rows})
+        print("us per state, multilinear / simplex = ratio (best of 100 calls of about 0.2 ms each)")
+        print(format_query_cost(rows))
         return
     if not a.report:
         tasks, methods = a.tasks.split(","), a.methods.split(",")
