@@ -5,7 +5,7 @@
 
 use crate::error::Result;
 use crate::grid::Grid;
-use crate::learner::{Learner, Scratch, Transition, Transitions};
+use crate::learner::{Acc, Learner, Scratch, Transition, Transitions};
 use crate::replay::SweepCache;
 use crate::table::QTable;
 
@@ -24,16 +24,14 @@ impl ContinuousQ {
     }
 
     /// eq. (8) from state contribution values: sum_i sum_j w_i^x w_j^{x*} Q_ij with
-    /// w^{x*} = sum_i' w_i'^x e(argmax_j Q_i'j) (eq. 6). w^{x*} has at most 2^n non-zero
-    /// entries, often far fewer: each distinct greedy action is gathered once, so the table is
-    /// read 2^n x (distinct actions) times rather than 2^n x 2^n.
-    fn max_q_of(&self, idx: &[usize], w: &[f64]) -> f64 {
-        let t = &self.table;
+    /// w^{x*} = sum_i' w_i'^x e(argmax_j Q_i'j) (eq. 6). `acc` is an all-zero M-vector that
+    /// is left all zero.
+    fn max_q_of(t: &QTable, acc: &mut Acc, idx: &[usize], w: &[f64]) -> f64 {
         if t.action_grid().is_discrete() {
-            return self.best_of_set(idx, w).1;
+            return Self::best_of_set(t, acc, idx, w).1;
         }
         if idx.len() <= 4 {
-            // Up to two axes the plain double sum is cheaper than finding the distinct actions.
+            // Up to two axes the plain double sum is cheaper than gathering w^{x*}.
             return idx
                 .iter()
                 .zip(w)
@@ -47,42 +45,55 @@ impl ContinuousQ {
                 })
                 .sum();
         }
-        let mut total = 0.0;
-        for (k, &ik) in idx.iter().enumerate() {
-            let j = t.best_of(ik);
-            if idx[..k].iter().any(|&p| t.best_of(p) == j) {
-                continue; // gathered at its first corner
+        // Two passes over the corners, each reading a corner's entries once: the first
+        // gathers w^{x*}'s few non-zero entries (at most 2^n, each greedy action once), the
+        // second reads each corner's row, contiguous in memory, at those actions. Reading the
+        // table action by action instead (a column over the corners for each action) goes
+        // back to every corner's row once per distinct greedy action: from n = 6 on the
+        // corners' rows no longer stay in the L1 cache between those passes.
+        let (sparse, dense) = (&mut acc.sparse, &mut acc.dense);
+        sparse.clear();
+        for (&i, &wi) in idx.iter().zip(w) {
+            if wi == 0.0 {
+                continue; // nothing to gather, and the row below would count 0 times
             }
-            let wj: f64 = idx[k..]
-                .iter()
-                .zip(&w[k..])
-                .filter(|(&p, _)| t.best_of(p) == j)
-                .map(|(_, &wp)| wp)
-                .sum();
-            if wj == 0.0 {
+            let j = t.best_of(i);
+            if dense[j] == 0.0 {
+                sparse.push((j, 0.0)); // contribution values are > 0 here: j is new
+            }
+            dense[j] += wi; // eq. (6)
+        }
+        for (j, wj) in sparse.iter_mut() {
+            *wj = std::mem::take(&mut dense[*j]);
+        }
+        let (width, q) = (t.width(), t.q());
+        let mut total = 0.0;
+        for (&i, &wi) in idx.iter().zip(w) {
+            if wi == 0.0 {
                 continue;
             }
-            let column: f64 = idx.iter().zip(w).map(|(&i, &wi)| wi * t.get(i, j)).sum();
-            total += wj * column;
+            let row = &q[i * width..(i + 1) * width];
+            let at: f64 = sparse.iter().map(|&(j, wj)| wj * row[j]).sum();
+            total += wi * at;
         }
         total
     }
-}
 
-impl ContinuousQ {
     /// For a discrete action set, which eq. (6)-(7) cannot blend: the representative action
     /// maximising the interpolated Q, argmax_j sum_i w_i^x Q_ij (eq. 5 with a one-hot w^u),
-    /// and that maximum, which stands for eq. (8). Ties go to the lowest j.
-    fn best_of_set(&self, idx: &[usize], w: &[f64]) -> (usize, f64) {
-        let t = &self.table;
+    /// and that maximum, which stands for eq. (8). Ties go to the lowest j. Row by row, each
+    /// corner's row read once (`acc`: see `max_q_of`).
+    fn best_of_set(t: &QTable, acc: &mut Acc, idx: &[usize], w: &[f64]) -> (usize, f64) {
         let (width, q) = (t.width(), t.q());
+        let sums = &mut acc.dense[..width];
+        for (&i, &wi) in idx.iter().zip(w) {
+            for (s, &v) in sums.iter_mut().zip(&q[i * width..(i + 1) * width]) {
+                *s += wi * v;
+            }
+        }
         let mut best = (0, f64::NEG_INFINITY);
-        for j in 0..width {
-            let v: f64 = idx
-                .iter()
-                .zip(w)
-                .map(|(&i, &wi)| wi * q[i * width + j])
-                .sum();
+        for (j, s) in sums.iter_mut().enumerate() {
+            let v = std::mem::take(s);
             if v > best.1 {
                 best = (j, v);
             }
@@ -110,10 +121,9 @@ impl Learner for ContinuousQ {
     }
 
     fn max_q_with(&self, s: &mut Scratch, x: &[f64]) -> f64 {
-        self.table
-            .state_grid()
-            .weights_into(x, &mut s.xi, &mut s.xw);
-        self.max_q_of(&s.xi, &s.xw)
+        let t = &self.table;
+        t.state_grid().weights_into(x, &mut s.xi, &mut s.xw);
+        Self::max_q_of(t, &mut s.acc, &s.xi, &s.xw)
     }
 
     fn greedy_contribution_with(&self, s: &mut Scratch, x: &[f64], out: &mut [f64]) {
@@ -121,7 +131,7 @@ impl Learner for ContinuousQ {
         t.state_grid().weights_into(x, &mut s.xi, &mut s.xw);
         out.fill(0.0);
         if t.action_grid().is_discrete() {
-            out[self.best_of_set(&s.xi, &s.xw).0] = 1.0; // one-hot: a set cannot blend
+            out[Self::best_of_set(t, &mut s.acc, &s.xi, &s.xw).0] = 1.0; // one-hot: a set cannot blend
             return;
         }
         for (&i, &wi) in s.xi.iter().zip(&s.xw) {
@@ -134,7 +144,7 @@ impl Learner for ContinuousQ {
         t.state_grid().weights_into(x, &mut s.xi, &mut s.xw);
         out.fill(0.0);
         if t.action_grid().is_discrete() {
-            out[0] = self.best_of_set(&s.xi, &s.xw).0 as f64; // the action's index
+            out[0] = Self::best_of_set(t, &mut s.acc, &s.xi, &s.xw).0 as f64; // the action's index
             return;
         }
         // eq. (7) with eq. (6) substituted: u* = sum_i w_i^x u^{argmax_j Q_ij}.
@@ -153,7 +163,7 @@ impl Learner for ContinuousQ {
             t.state_grid().weights_into(tr.x_next, &mut s.ni, &mut s.nw);
         }
         let next = (!tr.terminal).then_some((&s.ni[..], &s.nw[..]));
-        self.learn((&s.xi, &s.xw), (&s.ui, &s.uw), tr.r, next)
+        self.learn(&mut s.acc, (&s.xi, &s.xw), (&s.ui, &s.uw), tr.r, next)
     }
 
     /// The contribution values of a data set do not change between sweeps: compute them once.
@@ -173,7 +183,7 @@ impl Learner for ContinuousQ {
             return self.update_with(s, &t.get(k, n, m));
         };
         let next = (!t.is_terminal(k)).then(|| c.x_next.row(k));
-        self.learn(c.x.row(k), c.u.row(k), t.r[k], next)
+        self.learn(&mut s.acc, c.x.row(k), c.u.row(k), t.r[k], next)
     }
 }
 
@@ -181,10 +191,18 @@ type Corners<'a> = (&'a [usize], &'a [f64]);
 
 impl ContinuousQ {
     /// eq. (9) from the contribution values of x, u and (unless terminal) x'.
-    fn learn(&mut self, x: Corners, u: Corners, r: f64, next: Option<Corners>) -> f64 {
+    fn learn(
+        &mut self,
+        acc: &mut Acc,
+        x: Corners,
+        u: Corners,
+        r: f64,
+        next: Option<Corners>,
+    ) -> f64 {
         // The target uses the table before this update (Q^t in eq. 9).
+        let t = &self.table;
         let target = match next {
-            Some((ni, nw)) => r + self.table.gamma() * self.max_q_of(ni, nw),
+            Some((ni, nw)) => r + t.gamma() * Self::max_q_of(t, acc, ni, nw),
             None => r,
         };
         let alpha = self.table.alpha();

@@ -422,7 +422,9 @@ impl Grid {
     fn cell(&self, k: usize, x: f64) -> AxisCell {
         let pts = &self.axes[k];
         let last = pts.len() - 1;
-        let x = x.clamp(pts[0], pts[last]);
+        // max/min rather than clamp, whose check that pts[0] <= pts[last] (true by
+        // construction) costs a compare and a branch per axis of every query.
+        let x = x.max(pts[0]).min(pts[last]);
         let lower = match self.even[k] {
             Some((low, inv_step)) => (((x - low) * inv_step) as usize).min(last - 1),
             None => pts.partition_point(|&p| p <= x).clamp(1, last) - 1,

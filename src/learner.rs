@@ -181,6 +181,17 @@ pub struct Scratch {
     pub uw: Vec<f64>,
     pub ni: Vec<usize>,
     pub nw: Vec<f64>,
+    pub acc: Acc,
+}
+
+/// Per-action sums of one query (the greedy contribution vector of eq. 6, or eq. 5 at each
+/// action of a discrete set), kept here so that no query allocates.
+#[derive(Debug, Clone, Default)]
+pub struct Acc {
+    /// One entry per representative action, all zero between queries.
+    pub dense: Vec<f64>,
+    /// The (action, sum) pairs a query found non-zero.
+    pub sparse: Vec<(usize, f64)>,
 }
 
 impl Scratch {
@@ -196,6 +207,10 @@ impl Scratch {
             uw: vec![0.0; ca],
             ni: vec![0; cs],
             nw: vec![0.0; cs],
+            acc: Acc {
+                dense: vec![0.0; t.width()],
+                sparse: Vec::with_capacity(cs.min(t.width())),
+            },
         }
     }
 }

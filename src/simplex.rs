@@ -25,17 +25,16 @@ pub fn weights_into(
     w: &mut [f64],
 ) {
     let n = f.len();
-    // f descending, ties by axis, so the simplex is deterministic. An insertion sort: n is at
-    // most 16, and O(n log n) sorts lose to it at these sizes.
+    // f descending, ties by axis, so the simplex is deterministic. Each axis's place is the
+    // number of axes before it in that order (the axes before it with f >= f_a, those after
+    // it with f > f_a): n^2 comparisons without a branch, cheaper than a sort whose branches
+    // follow the data (n is at most 16; measured in examples/simplex_cost.rs).
     let mut order = [0usize; MAX_AXES];
     let order = &mut order[..n];
-    for k in 0..n {
-        let mut p = k;
-        while p > 0 && f[order[p - 1]] < f[k] {
-            order[p] = order[p - 1];
-            p -= 1;
-        }
-        order[p] = k;
+    for (a, &fa) in f.iter().enumerate() {
+        let before = f[..a].iter().filter(|&&fb| fb >= fa).count();
+        let after = f[a + 1..].iter().filter(|&&fb| fb > fa).count();
+        order[before + after] = a;
     }
     let mut v: usize = lower.iter().zip(strides).map(|(l, s)| l * s).sum();
     let mut above = 1.0; // f of the previous axis in the order (1 for v0)
