@@ -107,6 +107,17 @@ pub struct PixelBox {
     pub v_max: f64,
 }
 
+/// `margin` (pixels added around a ball's image) in [0, 1e6).
+fn check_margin(margin: f64) -> Result<()> {
+    if !(0.0..1e6).contains(&margin) {
+        return Err(CoreError::new(
+            "margin",
+            format!("must be a number of pixels in [0, 1e6), got {}", margin),
+        ));
+    }
+    Ok(())
+}
+
 impl PixelBox {
     /// Whether the box lies inside a `width` x `height` image.
     fn within(&self, width: f64, height: f64) -> bool {
@@ -488,16 +499,17 @@ impl Camera {
     /// then only the whole frame will do. `inside` tells whether the ellipse lies entirely
     /// within the image.
     pub fn ball_window(&self, ball_robot: &Point3<f64>, margin: f64) -> Result<Option<Window>> {
-        if !(0.0..1e6).contains(&margin) {
-            return Err(CoreError::new(
-                "margin",
-                format!("must be a number of pixels in [0, 1e6), got {}", margin),
-            ));
-        }
+        check_margin(margin)?;
         let c = self.to_camera(ball_robot);
         let Silhouette::Ellipse { bounds: b, .. } = self.silhouette(&c) else {
             return Ok(None);
         };
+        Ok(self.window_of(&b, margin))
+    }
+
+    /// The window of the pixel box `b` widened by `margin`, in whole pixels clipped to the
+    /// image; None when nothing of it is inside.
+    fn window_of(&self, b: &PixelBox, margin: f64) -> Option<Window> {
         // [lo, hi) in whole pixels, clipped to [0, side)
         let span = |lo: f64, hi: f64, side: usize| -> Option<(usize, usize)> {
             let a = (lo - margin).floor().max(0.0);
@@ -508,15 +520,15 @@ impl Camera {
             span(b.u_min, b.u_max, self.width),
             span(b.v_min, b.v_max, self.height),
         ) else {
-            return Ok(None);
+            return None;
         };
-        Ok(Some(Window {
+        Some(Window {
             x0,
             y0,
             width: x1 - x0,
             height: y1 - y0,
             inside: b.within(self.width as f64, self.height as f64),
-        }))
+        })
     }
 
     /// Whether a frame rendered with a mesh inscribed in the ball's sphere (pybullet's, whose
@@ -528,11 +540,15 @@ impl Camera {
     /// ball beyond the far plane (the renderer clips each fragment, in float32, and a sphere
     /// centred beyond it may still reach it), or a NaN position.
     pub fn ball_out_of_sight(&self, ball_robot: &Point3<f64>, margin: f64) -> Result<bool> {
-        let window = self.ball_window(ball_robot, margin)?;
+        check_margin(margin)?;
         let c = self.to_camera(ball_robot);
-        let behind = c.z <= -self.params.ball_radius; // false for NaN
-        let ellipse = matches!(self.silhouette(&c), Silhouette::Ellipse { .. });
-        Ok(behind || (ellipse && window.is_none()))
+        if c.z <= -self.params.ball_radius {
+            return Ok(true); // wholly behind the camera's plane (false for NaN)
+        }
+        Ok(match self.silhouette(&c) {
+            Silhouette::Ellipse { bounds: b, .. } => self.window_of(&b, margin).is_none(),
+            _ => false,
+        })
     }
 
     /// The ball region sampled at pixel centres: the pixels whose central ray meets the ball
