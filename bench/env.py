@@ -108,7 +108,7 @@ def main() -> None:
     print("  windowed frames: " + ", ".join(f"{k} {v / total:.1%}" for k, v in
                                            sorted(counts.items(), key=lambda kv: -kv[1])))
     # "out of sight" and "empty window" render no whole frame: the model proves it empty
-    whole = counts.get("unpredicted", 0) + counts.get("edge", 0)
+    whole = sum(counts.get(k, 0) for k in ("unpredicted", "edge", "outline"))
     print(f"  whole frames rendered (the stage's): {whole} of {total} ({whole / total:.1%})")
     goal = {"ball_distance": 0.5, "ball_bearing": 0.0}
     goal_times, differ = lockstep(envs, np.zeros((max(args.steps // 4, 1), 2), np.float32),

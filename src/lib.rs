@@ -17,6 +17,7 @@ pub mod error;
 pub mod grid;
 pub mod input;
 pub mod learner;
+pub mod outline;
 pub mod refine;
 pub mod replay;
 pub mod simplex;

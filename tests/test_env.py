@@ -378,9 +378,10 @@ def test_window_equals_full_frame_on_1000_poses(analytic_env: BallChaseEnv) -> N
     counts = renderer.counts
     # the windows did the work, balls cut by the border included; no frame at all where the
     # model proves the ball out of sight (a third of the poses put it out of view), whole
-    # frames where it cannot tell
+    # frames where it cannot tell or a pixel lies within the rounding of the outline
     assert counts["window"] > 400 and counts["window (cut)"] > 100, counts
-    assert counts["window"] + counts["window (cut)"] + counts["unpredicted"] \
+    assert counts["outline"] < 0.2 * (counts["window"] + counts["window (cut)"]), counts
+    assert counts["window"] + counts["window (cut)"] + counts["unpredicted"] + counts["outline"] \
         + counts["empty window"] + counts["out of sight"] == 1000, counts
 
 

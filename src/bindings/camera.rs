@@ -13,6 +13,7 @@ use pyo3::prelude::*;
 use super::{rows_out, Floats};
 use crate::camera::{self, BallImage, Camera, CameraParams, PixelBox, Window};
 use crate::input::{shape_str, ArrayRef, Layout};
+use crate::outline;
 
 /// What Python's `cvq.camera.BallImage` is built from: (centroid, area, visible, fully_in_view).
 type BallTuple = ((f64, f64), f64, bool, bool);
@@ -255,6 +256,26 @@ impl PyCamera {
         Ok(self
             .inner
             .ball_out_of_sight(&Point3::from(ball_robot), margin)?)
+    }
+
+    #[doc = pydoc!("Camera.outline_clearance")]
+    #[pyo3(signature = (view, ball_position, ball_orientation, within, pixel_centres = true))]
+    fn outline_clearance(
+        &self,
+        view: [f64; 16],
+        ball_position: [f64; 3],
+        ball_orientation: [f64; 4],
+        within: f64,
+        pixel_centres: bool,
+    ) -> PyResult<Option<f64>> {
+        Ok(outline::ball_clearance(
+            &self.inner,
+            &view,
+            &Point3::from(ball_position),
+            ball_orientation,
+            within,
+            pixel_centres,
+        )?)
     }
 
     #[doc = pydoc!("Camera.window_projection")]

@@ -89,9 +89,9 @@ class BallChaseEnv(gym.Env):
     With `camera="render"` (default) every frame is rendered by pybullet's TinyRenderer and
     segmented by colour; for the centroid observation only the window of the frame that can
     hold the ball is rendered (from the camera model's prediction, with the full frame
-    whenever the window cannot be trusted), which gives the full frame's centroid, area and
-    visibility at a fraction of its cost, up to a rare pixel of the ball's outline that float32
-    rounding puts on the other side (see `cvq.envs.rendering`). With
+    whenever the window cannot be trusted, float32 rounding near the ball's outline included),
+    which gives the full frame's centroid, area and visibility bit for bit at a fraction of its
+    cost (see `cvq.envs.rendering`). With
     `camera="analytic"` the centroid comes from the same camera model by projecting the ball
     (the closed-form ellipse of a sphere's image, pixel sampling where it crosses the
     border); no rendering at all. Where the ball is fully in view the two agree within 1 px.

@@ -10,15 +10,17 @@ is rendered from a :class:`BallStage`, a window-less client holding the ball alo
 else in the scene can change a ball pixel, and a pixel of the stage costs far less than one of
 the scene. pybullet's sphere is a polyhedron inscribed in the sphere, so its image lies inside
 the model's ellipse: a window with no ball pixel, or an ellipse wholly off the image
-(:meth:`CameraModel.ball_out_of_sight`), proves the frame empty. The stage's whole frame is
-rendered when the model cannot tell (``"unpredicted"``) or a ball pixel lies on an inner edge
-of the window (``"edge"``); :attr:`RenderedCamera.counts` counts what each observation did.
-Images (``camera_image()``, the image observations, ``render()``) are whole frames of the scene.
+(:meth:`CameraModel.ball_out_of_sight`), proves the frame empty.
 
-TinyRenderer computes in float32 and the window goes through another matrix, so on rare frames
-a pixel on the ball's outline falls on the other side of it in the window (about one frame in
-3,000 of random exploration): the observation is the full frame's bit for bit on every pose the
-tests try, not on every frame.
+TinyRenderer computes in float32 and the window goes through another matrix, so a pixel whose
+sample point lies within the rounding of the ball's outline could fall on the other side of it
+in the window. The core's model of the mesh (:meth:`CameraModel.outline_clearance`) says how
+far every sample point lies from the edges that decide it; a window is trusted only when that
+clearance is at least ``OUTLINE_TOLERANCE``, so the observation is the full frame's bit for bit.
+The stage's whole frame is rendered when the model cannot tell (``"unpredicted"``), a sample
+point lies near the outline (``"outline"``) or a ball pixel lies on an inner edge of the window
+(``"edge"``); :attr:`RenderedCamera.counts` counts what each observation did. Images
+(``camera_image()``, the image observations, ``render()``) are whole frames of the scene.
 """
 from __future__ import annotations
 
@@ -74,6 +76,11 @@ class RenderedCamera:
     #: pixels added around the ball's predicted bounding box: the rendered and the predicted
     #: centroids agree within 1 px, and the renderer draws the sphere a little smaller
     MARGIN = 2.0
+    #: pixels by which the mesh model must decide every pixel of the frame (beyond what the
+    #: model's own rounding of Bullet's mesh allows for) for a window to be trusted: about
+    #: three times the largest offset measured between the model's outline and the renderer's
+    #: (1.05e-4 px over 528 bisected outline crossings, docs/environment.md)
+    OUTLINE_TOLERANCE = 3e-4
 
     def __init__(self, sim: Sim, camera: CameraModel, ball_asset: str) -> None:
         self.sim = sim
@@ -110,6 +117,8 @@ class RenderedCamera:
                 self.counts["out of sight"] += 1
                 return _NO_BALL, None
             reason = "unpredicted"
+        elif not self._decided(view, ball_pose):
+            reason = "outline"
         else:
             rgba = image(window.width, window.height, view, self.camera.window_projection(window))
             ball, edge = segment_window(rgba, window, self.size)
@@ -123,6 +132,13 @@ class RenderedCamera:
             reason = "edge"
         self.counts[reason] += 1
         return segment_ball(image(*self.size, view, self.projection)), None
+
+    def _decided(self, view: Sequence[float], ball_pose: Pose) -> bool:
+        """Whether every pixel's sample point lies farther than ``OUTLINE_TOLERANCE`` from
+        the mesh edges that decide it: then float32 rounding cannot fill a pixel in the window
+        that the whole frame leaves empty, or the other way."""
+        clearance = self.camera.outline_clearance(view, ball_pose, self.OUTLINE_TOLERANCE)
+        return clearance is not None and clearance >= self.OUTLINE_TOLERANCE
 
     def _image_of_the_ball(self, ball_pose: Pose) -> Callable[..., NDArray[np.uint8]]:
         """``image(width, height, view, projection)`` of the ball's stage with the ball at

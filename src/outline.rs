@@ -1,0 +1,585 @@
+//! The ball's outline as pybullet's TinyRenderer draws it, and how surely each pixel of a frame
+//! is decided (issue 16).
+//!
+//! The windowed observation (`cvq.envs.rendering`) renders only the ball's window, through an
+//! off-centre projection. TinyRenderer computes in float32, so a pixel whose sample point lies
+//! within the rounding of a triangle's edge may fall on one side of it in the whole frame and on
+//! the other in the window. This module models the mesh in float64 and finds the smallest
+//! margin by which any sample point of the frame is decided; when it exceeds the renderer's
+//! rounding (measured below 1.1e-4 px), the window fills the very pixels the whole frame fills.
+//!
+//! * The mesh: pybullet draws a URDF sphere as the convex hull of 42 points on it (the support
+//!   points of `btShapeHull` for the sphere: the 12 vertices of an icosahedron standing on a
+//!   vertex and the 30 midpoints of its edges pushed out to the sphere; 80 triangles). Bullet's
+//!   table of those directions is rounded to six decimals; these are computed exactly, and
+//!   [`ball_clearance`] allows for the difference ([`DIRECTION_ERROR`]).
+//! * The sampling: TinyRenderer fills pixel (row i, column j) of a `width` x `height` frame when
+//!   the screen point (j, height - 1 - i) (the pixel's corner, OpenGL's y up) lies in one of the
+//!   triangles by its barycentric coordinates, and skips triangles of less than 0.005 px^2.
+//! * Decided: a sample point more than the margin outside the outline (the convex hull of the
+//!   projected vertices, which holds every triangle) is left empty; one more than the margin
+//!   inside it and inside one triangle by more than the margin from each of that triangle's
+//!   edges is filled (the colour does not matter: every ball pixel passes the segmentation by
+//!   a wide margin, there is no specular light). Points near an edge inside the outline are
+//!   usually covered by a triangle of the other layer (front or back), which this counts.
+
+use std::sync::OnceLock;
+
+use nalgebra::{Matrix4, Point2, Point3, Quaternion, UnitQuaternion, Vector3, Vector4};
+
+use crate::camera::Camera;
+use crate::error::{CoreError, Result};
+
+/// The triangles TinyRenderer skips: twice their area in square pixels at most this (its
+/// degenerate-triangle test), with room for rounding.
+const MIN_DOUBLE_AREA: f64 = 0.02;
+
+/// pybullet's sphere mesh on the unit sphere: vertex directions, outward triangles and edges.
+#[derive(Debug)]
+pub struct SphereMesh {
+    pub directions: Vec<Vector3<f64>>,
+    /// Counter-clockwise seen from outside.
+    pub faces: Vec<[usize; 3]>,
+    pub edges: Vec<[usize; 2]>,
+}
+
+/// The mesh pybullet draws for a sphere, computed once.
+pub fn sphere_mesh() -> &'static SphereMesh {
+    static MESH: OnceLock<SphereMesh> = OnceLock::new();
+    MESH.get_or_init(build_mesh)
+}
+
+/// The icosahedron on a vertex at each pole, its lower ring at azimuths -36 - 72 k degrees and
+/// its upper ring at 72 k (the orientation of Bullet's table), then its edges' midpoints.
+fn icosahedron_and_midpoints() -> Vec<Vector3<f64>> {
+    let z = 1.0 / 5f64.sqrt();
+    let ring = 2.0 * z;
+    let at = |deg: f64, z: f64| {
+        let a = deg.to_radians();
+        Vector3::new(ring * a.cos(), ring * a.sin(), z)
+    };
+    let mut v = vec![Vector3::new(0.0, 0.0, -1.0)];
+    v.extend((0..5).map(|k| at(-36.0 - 72.0 * k as f64, -z)));
+    v.extend((0..5).map(|k| at(72.0 * k as f64, z)));
+    v.push(Vector3::new(0.0, 0.0, 1.0));
+    let shortest = 4.0 / (10.0 + 2.0 * 5f64.sqrt()).sqrt(); // an icosahedron's edge, unit radius
+    let mut mids = Vec::new();
+    for i in 0..12 {
+        for j in i + 1..12 {
+            if ((v[i] - v[j]).norm() - shortest).abs() < 1e-9 {
+                mids.push((v[i] + v[j]).normalize());
+            }
+        }
+    }
+    v.extend(mids);
+    v
+}
+
+/// The convex hull's triangles of points in convex position with no four on a plane, by
+/// testing every triple (42 points: once, at first use).
+fn hull_faces(p: &[Vector3<f64>]) -> Vec<[usize; 3]> {
+    let mut faces = Vec::new();
+    for i in 0..p.len() {
+        for j in i + 1..p.len() {
+            for k in j + 1..p.len() {
+                let n = (p[j] - p[i]).cross(&(p[k] - p[i]));
+                let side = |s: f64| p.iter().all(|q| s * (q - p[i]).dot(&n) <= 1e-12);
+                if side(1.0) {
+                    faces.push([i, j, k]); // every point behind n: n points outward
+                } else if side(-1.0) {
+                    faces.push([i, k, j]);
+                }
+            }
+        }
+    }
+    faces
+}
+
+fn build_mesh() -> SphereMesh {
+    let directions = icosahedron_and_midpoints();
+    let faces = hull_faces(&directions);
+    let mut edges: Vec<[usize; 2]> = faces
+        .iter()
+        .flat_map(|f| [[f[0], f[1]], [f[1], f[2]], [f[2], f[0]]])
+        .map(|[a, b]| [a.min(b), a.max(b)])
+        .collect();
+    edges.sort_unstable();
+    edges.dedup();
+    SphereMesh {
+        directions,
+        faces,
+        edges,
+    }
+}
+
+/// Signed distance of `p` from the line a -> b, positive on its left (inside a
+/// counter-clockwise polygon).
+fn left_of(a: &Point2<f64>, b: &Point2<f64>, p: &Point2<f64>) -> f64 {
+    let e = b - a;
+    (e.x * (p.y - a.y) - e.y * (p.x - a.x)) / e.norm()
+}
+
+/// Distance of `p` from the segment a-b.
+fn segment_distance(a: &Point2<f64>, b: &Point2<f64>, p: &Point2<f64>) -> f64 {
+    let e = b - a;
+    let t = if e.norm_squared() > 0.0 {
+        ((p - a).dot(&e) / e.norm_squared()).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + e * t)).norm()
+}
+
+/// Andrew's monotone chain: the convex hull, counter-clockwise, without collinear points.
+fn convex_hull(points: &[Point2<f64>]) -> Vec<Point2<f64>> {
+    let mut p = points.to_vec();
+    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    let turn = |o: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>| {
+        (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x)
+    };
+    let reversed: Vec<Point2<f64>> = p.iter().rev().copied().collect();
+    let mut hull: Vec<Point2<f64>> = Vec::with_capacity(2 * p.len());
+    for pass in [&p, &reversed] {
+        let start = hull.len();
+        for q in pass {
+            while hull.len() >= start + 2
+                && turn(&hull[hull.len() - 2], &hull[hull.len() - 1], q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(*q);
+        }
+        hull.pop(); // the next pass starts with it
+    }
+    hull
+}
+
+/// The ball's mesh projected into a frame: the screen points of its vertices (TinyRenderer's
+/// screen, pixels, y up) and the outline.
+#[derive(Debug, Clone)]
+pub struct Outline {
+    points: Vec<Point2<f64>>,
+    hull: Vec<Point2<f64>>,
+    width: usize,
+    height: usize,
+}
+
+impl Outline {
+    /// The mesh of a sphere of `radius` m centred at `centre` (world) and turned by
+    /// `orientation`, seen through the OpenGL `view` and `projection` matrices pybullet gets,
+    /// in a `width` x `height` frame; None when a vertex lies at or behind the camera's plane
+    /// (the renderer clips there) or a coordinate is not finite.
+    pub fn project(
+        view: &Matrix4<f64>,
+        projection: &Matrix4<f64>,
+        (width, height): (usize, usize),
+        centre: &Point3<f64>,
+        orientation: &UnitQuaternion<f64>,
+        radius: f64,
+    ) -> Option<Outline> {
+        let clip_from_world = projection * view;
+        let (hw, hh) = (width as f64 / 2.0, height as f64 / 2.0);
+        let mut points = Vec::with_capacity(42);
+        for d in &sphere_mesh().directions {
+            let w = centre + orientation * (d * radius);
+            let c = clip_from_world * Vector4::new(w.x, w.y, w.z, 1.0);
+            if !c.iter().all(|v| v.is_finite()) || c.w <= 0.0 {
+                return None;
+            }
+            // the renderer's viewport: normalised device coordinates [-1, 1] onto [0, side]
+            points.push(Point2::new((c.x / c.w + 1.0) * hw, (c.y / c.w + 1.0) * hh));
+        }
+        let hull = convex_hull(&points);
+        Some(Outline {
+            points,
+            hull,
+            width,
+            height,
+        })
+    }
+
+    /// The outline's corners, counter-clockwise, in screen pixels (y up).
+    pub fn hull(&self) -> &[Point2<f64>] {
+        &self.hull
+    }
+
+    /// How surely the sample point `p` (screen pixels) is decided: its distance outside the
+    /// outline, or inside it the smaller of its depth in the outline and its depth in the
+    /// triangle that holds it deepest (0 on an edge).
+    pub fn margin(&self, p: &Point2<f64>) -> f64 {
+        let n = self.hull.len();
+        let depth = (0..n)
+            .map(|i| left_of(&self.hull[i], &self.hull[(i + 1) % n], p))
+            .fold(f64::INFINITY, f64::min);
+        if depth <= 0.0 {
+            return -depth;
+        }
+        depth.min(self.deepest_triangle(p).max(0.0))
+    }
+
+    /// The largest, over the triangles TinyRenderer draws, of `p`'s least distance inside one.
+    fn deepest_triangle(&self, p: &Point2<f64>) -> f64 {
+        let mut best = f64::NEG_INFINITY;
+        for f in &sphere_mesh().faces {
+            let [a, b, c] = f.map(|i| self.points[i]);
+            let twice_area = (b - a).perp(&(c - a));
+            if twice_area.abs() <= MIN_DOUBLE_AREA {
+                continue;
+            }
+            let s = twice_area.signum(); // back faces wind the other way
+            let inner = (s * left_of(&a, &b, p))
+                .min(s * left_of(&b, &c, p))
+                .min(s * left_of(&c, &a, p));
+            best = best.max(inner);
+        }
+        best
+    }
+
+    /// The smallest [`Outline::margin`] over the frame's sample points, or `within` if none is
+    /// smaller. Only the points within `within` of an edge of the mesh are visited: every
+    /// other one is decided by more.
+    pub fn clearance(&self, within: f64) -> f64 {
+        let mut least = within;
+        for [i, j] in &sphere_mesh().edges {
+            let (a, b) = (self.points[*i], self.points[*j]);
+            self.near_segment(&a, &b, within, |p| {
+                // a point farther than `within` from every edge is decided by more than that
+                if segment_distance(&a, &b, &p) < within {
+                    least = least.min(self.margin(&p));
+                }
+            });
+        }
+        least
+    }
+
+    /// Calls `visit` on every sample point of the frame within `within` of the segment a-b
+    /// (and some a little farther): along its longer axis, the integers of the band about it.
+    fn near_segment(
+        &self,
+        a: &Point2<f64>,
+        b: &Point2<f64>,
+        within: f64,
+        mut visit: impl FnMut(Point2<f64>),
+    ) {
+        let steep = (b.y - a.y).abs() > (b.x - a.x).abs();
+        // work in (major, minor) coordinates
+        let swap = |p: &Point2<f64>| if steep { Point2::new(p.y, p.x) } else { *p };
+        let (a, b) = (swap(a), swap(b));
+        let (major_n, minor_n) = if steep {
+            (self.height, self.width)
+        } else {
+            (self.width, self.height)
+        };
+        let (lo, hi) = (a.x.min(b.x) - within, a.x.max(b.x) + within);
+        let slope = if b.x != a.x {
+            (b.y - a.y) / (b.x - a.x)
+        } else {
+            0.0
+        };
+        // the band's half-height along the minor axis: within / cos(angle) <= within * sqrt(2)
+        let half = within * (1.0 + slope * slope).sqrt();
+        let first = lo.ceil().max(0.0);
+        let last = hi.floor().min(major_n as f64 - 1.0);
+        let mut x = first;
+        while x <= last {
+            let t = (x - a.x).clamp(a.x.min(b.x) - a.x, a.x.max(b.x) - a.x);
+            let y = a.y + t * slope;
+            let y_first = (y - half - within).ceil().max(0.0);
+            let y_last = (y + half + within).floor().min(minor_n as f64 - 1.0);
+            let mut yy = y_first;
+            while yy <= y_last {
+                visit(if steep {
+                    Point2::new(yy, x)
+                } else {
+                    Point2::new(x, yy)
+                });
+                yy += 1.0;
+            }
+            x += 1.0;
+        }
+    }
+
+    /// The pixels (row, column) of the frame a literal reading of the mesh fills: sample point
+    /// inside the outline. For tests against rendered frames.
+    pub fn filled(&self) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        for i in 0..self.height {
+            for j in 0..self.width {
+                let p = Point2::new(j as f64, (self.height - 1 - i) as f64);
+                let n = self.hull.len();
+                if (0..n).all(|k| left_of(&self.hull[k], &self.hull[(k + 1) % n], &p) > 0.0) {
+                    out.push((i, j));
+                }
+            }
+        }
+        out
+    }
+}
+
+/// How far, in radians, the directions of Bullet's table may lie from these: its six decimals
+/// leave them up to 9.2e-6 rad off the exact icosphere's (measured, normalised as Bullet
+/// normalises them), which moves an outline by up to that angle times the sphere's image radius.
+pub const DIRECTION_ERROR: f64 = 1e-5;
+
+/// [`Outline::clearance`] of the ball (its centre `ball_position` and orientation
+/// `ball_orientation`, pybullet's (x, y, z, w), in the world) in `camera`'s whole frame seen
+/// through `view` (column-major, as pybullet gets it) and the camera's projection, less what
+/// [`DIRECTION_ERROR`] may move the outline at this distance: the smallest margin by which the
+/// renderer's float32 arithmetic decides a pixel of the frame, capped at `within`. None when
+/// the model cannot tell (the sphere reaching the camera's plane).
+pub fn ball_clearance(
+    camera: &Camera,
+    view: &[f64; 16],
+    ball_position: &Point3<f64>,
+    ball_orientation: [f64; 4],
+    within: f64,
+    pixel_centres: bool,
+) -> Result<Option<f64>> {
+    if !(within > 0.0 && within <= 1.0) {
+        return Err(CoreError::new(
+            "within",
+            format!("must be a number of pixels in (0, 1], got {}", within),
+        ));
+    }
+    if !view.iter().all(|v| v.is_finite()) {
+        return Err(CoreError::new(
+            "view",
+            "must hold 16 finite numbers".to_string(),
+        ));
+    }
+    let orientation = rotation_of(ball_orientation).ok_or_else(|| {
+        CoreError::new(
+            "ball_orientation",
+            format!(
+                "must be a finite non-zero quaternion (x, y, z, w), got {:?}",
+                ball_orientation
+            ),
+        )
+    })?;
+    let view = Matrix4::from_column_slice(view);
+    let radius = camera.params().ball_radius;
+    // the nearest point of the sphere along the optical axis (OpenGL looks down -z)
+    let nearest = -(view * ball_position.to_homogeneous()).z - radius;
+    if nearest.is_nan() || nearest <= 0.0 {
+        return Ok(None);
+    }
+    let moved = DIRECTION_ERROR * radius * camera.fx().max(camera.fy()) / nearest;
+    let outline = Outline::project(
+        &view,
+        &camera.projection_matrix(pixel_centres),
+        (camera.width(), camera.height()),
+        ball_position,
+        &orientation,
+        radius,
+    );
+    let cap = within + moved;
+    Ok(outline.map(|o| match o.clearance(cap) {
+        raw if raw >= cap => within, // exactly: (within + moved) - moved may round below it
+        raw => (raw - moved).min(within),
+    }))
+}
+
+/// pybullet's quaternion (x, y, z, w) as a rotation (normalised as Bullet normalises it).
+pub fn rotation_of(q: [f64; 4]) -> Option<UnitQuaternion<f64>> {
+    let q = Quaternion::new(q[3], q[0], q[1], q[2]);
+    (q.norm() > 0.0 && q.norm().is_finite()).then(|| UnitQuaternion::from_quaternion(q))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector2;
+    use proptest::prelude::*;
+
+    #[test]
+    fn the_mesh_is_an_icosphere_of_80_triangles() {
+        let m = sphere_mesh();
+        assert_eq!(m.directions.len(), 42);
+        assert_eq!(m.faces.len(), 80);
+        assert_eq!(m.edges.len(), 120);
+        assert_eq!(42 - 120 + 80, 2); // Euler: a closed surface of genus 0
+        for d in &m.directions {
+            assert!((d.norm() - 1.0).abs() < 1e-12, "{:?}", d);
+        }
+        for f in &m.faces {
+            let [a, b, c] = f.map(|i| m.directions[i]);
+            let n = (b - a).cross(&(c - a));
+            assert!(n.dot(&(a + b + c)) > 0.0, "face {:?} faces inward", f);
+        }
+        // every direction is a corner of the hull: five or six triangles meet there
+        for v in 0..42 {
+            let k = m.faces.iter().filter(|f| f.contains(&v)).count();
+            assert!(k == 5 || k == 6, "vertex {} in {} faces", v, k);
+        }
+    }
+
+    #[test]
+    fn it_stands_on_a_vertex_with_its_lower_ring_at_minus_36_degrees() {
+        let d = &sphere_mesh().directions;
+        assert_eq!(d[0], Vector3::new(0.0, 0.0, -1.0));
+        assert_eq!(d[11], Vector3::new(0.0, 0.0, 1.0));
+        let azimuth = |v: &Vector3<f64>| v.y.atan2(v.x).to_degrees();
+        assert!((azimuth(&d[1]) + 36.0).abs() < 1e-12 && (azimuth(&d[2]) + 108.0).abs() < 1e-12);
+        assert!(azimuth(&d[6]).abs() < 1e-12 && (d[1].z + 1.0 / 5f64.sqrt()).abs() < 1e-15);
+    }
+
+    fn looking_down_x() -> (Matrix4<f64>, Matrix4<f64>) {
+        // camera at the origin looking along +x (OpenGL: -z forward), y up in the image = +z
+        let mut view = Matrix4::zeros();
+        view[(0, 1)] = -1.0; // camera x = -world y
+        view[(1, 2)] = 1.0; // camera y = world z
+        view[(2, 0)] = -1.0; // camera z = -world x
+        view[(3, 3)] = 1.0;
+        let (n, f, t) = (0.01, 20.0, 0.5f64);
+        let mut p = Matrix4::zeros();
+        p[(0, 0)] = 1.0 / t;
+        p[(1, 1)] = 1.0 / t;
+        p[(2, 2)] = -(f + n) / (f - n);
+        p[(2, 3)] = -2.0 * f * n / (f - n);
+        p[(3, 2)] = -1.0;
+        (view, p)
+    }
+
+    fn outline_at(x: f64, y: f64, z: f64, yaw: f64) -> Outline {
+        let (v, p) = looking_down_x();
+        let q = UnitQuaternion::from_euler_angles(0.3, 0.1, yaw);
+        Outline::project(&v, &p, (64, 48), &Point3::new(x, y, z), &q, 0.11).unwrap()
+    }
+
+    #[test]
+    fn behind_the_camera_is_not_modelled() {
+        let (v, p) = looking_down_x();
+        let q = UnitQuaternion::identity();
+        let o = Outline::project(&v, &p, (64, 48), &Point3::new(-1.0, 0.0, 0.0), &q, 0.11);
+        assert!(o.is_none());
+        let o = Outline::project(&v, &p, (64, 48), &Point3::new(f64::NAN, 0.0, 0.0), &q, 0.11);
+        assert!(o.is_none());
+    }
+
+    #[test]
+    fn the_outline_holds_every_vertex_and_lies_in_the_sphere_image() {
+        let o = outline_at(1.0, 0.05, -0.02, 0.4);
+        for p in &o.points {
+            assert!(o.margin(p) >= 0.0);
+            let n = o.hull.len();
+            let depth = (0..n)
+                .map(|i| left_of(&o.hull[i], &o.hull[(i + 1) % n], p))
+                .fold(f64::INFINITY, f64::min);
+            assert!(depth >= -1e-9, "vertex outside the hull by {}", -depth);
+        }
+        assert!(o.hull.len() >= 8);
+    }
+
+    #[test]
+    fn a_sample_point_on_an_edge_has_no_clearance() {
+        // slide the ball sideways until a hull corner... simpler: a point on the hull's edge
+        let o = outline_at(1.0, 0.0, 0.0, 0.0);
+        let (a, b) = (o.hull[0], o.hull[1]);
+        let mid = Point2::new((a.x + b.x) / 2.0, (a.y + b.y) / 2.0);
+        assert!(o.margin(&mid) < 1e-9);
+        assert!(o.margin(&Point2::new(-50.0, -50.0)) > 10.0);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        // the fast clearance (sample points near the edges) against every sample point of the
+        // frame, read literally
+        #[test]
+        fn clearance_is_the_least_margin_over_the_frame(
+            x in 0.4f64..2.5, y in -0.3f64..0.3, z in -0.25f64..0.25, yaw in -3.2f64..3.2,
+            within in 0.001f64..0.5,
+        ) {
+            let o = outline_at(x, y, z, yaw);
+            let mut slow = within;
+            for i in 0..o.height {
+                for j in 0..o.width {
+                    slow = slow.min(o.margin(&Point2::new(j as f64, i as f64)));
+                }
+            }
+            prop_assert_eq!(o.clearance(within), slow);
+        }
+
+        #[test]
+        fn inside_points_are_in_a_triangle(
+            x in 0.4f64..2.5, yaw in -3.2f64..3.2, u in 0.0f64..1.0, v in 0.0f64..1.0,
+        ) {
+            // a point inside the outline lies inside some drawn triangle (front and back
+            // layers each cover the outline)
+            let o = outline_at(x, 0.0, 0.0, yaw);
+            let h = &o.hull;
+            let c = h.iter().fold(Vector2::zeros(), |s, p| s + p.coords) / h.len() as f64;
+            let k = ((u * h.len() as f64) as usize).min(h.len() - 1);
+            let on = h[k] + (h[(k + 1) % h.len()] - h[k]) * v;
+            let p = Point2::from(c + (on.coords - c) * 0.9);
+            prop_assert!(o.deepest_triangle(&p) > 0.0);
+        }
+    }
+
+    fn paper_camera_view() -> (Camera, [f64; 16]) {
+        let cam = Camera::new(crate::camera::CameraParams::default()).unwrap();
+        let view = cam.view_matrix(
+            &Point3::new(0.0, 0.0, 0.05),
+            &nalgebra::Matrix3::identity(),
+            0.05,
+        );
+        let mut v = [0.0; 16];
+        v.copy_from_slice(view.as_slice());
+        (cam, v)
+    }
+
+    #[test]
+    fn clearance_of_the_paper_camera() {
+        let (cam, view) = paper_camera_view();
+        let q = [0.1, 0.2, 0.3, 0.9];
+        let far_ahead = Point3::new(1.5, 0.02, 0.11);
+        let c = ball_clearance(&cam, &view, &far_ahead, q, 0.4, true)
+            .unwrap()
+            .unwrap();
+        assert!(c <= 0.4);
+        // a cap so small that no sample point comes that near: exactly the cap
+        let tiny = ball_clearance(&cam, &view, &far_ahead, q, 1e-300, true)
+            .unwrap()
+            .unwrap();
+        assert!(tiny == 1e-300 || tiny < 0.0, "{}", tiny);
+        // behind the robot, behind the camera's plane: the model cannot tell
+        let behind = Point3::new(-1.0, 0.0, 0.11);
+        assert_eq!(
+            ball_clearance(&cam, &view, &behind, q, 0.4, true).unwrap(),
+            None
+        );
+    }
+
+    #[test]
+    fn clearance_rejects_bad_arguments() {
+        let (cam, view) = paper_camera_view();
+        let p = Point3::new(1.5, 0.0, 0.11);
+        let q = [0.0, 0.0, 0.0, 1.0];
+        for within in [0.0, -1.0, 1.5, f64::NAN] {
+            assert_eq!(
+                ball_clearance(&cam, &view, &p, q, within, true)
+                    .unwrap_err()
+                    .arg,
+                "within"
+            );
+        }
+        let mut bad = view;
+        bad[3] = f64::INFINITY;
+        assert_eq!(
+            ball_clearance(&cam, &bad, &p, q, 0.1, true)
+                .unwrap_err()
+                .arg,
+            "view"
+        );
+        let e = ball_clearance(&cam, &view, &p, [0.0; 4], 0.1, true).unwrap_err();
+        assert_eq!(e.arg, "ball_orientation");
+    }
+
+    #[test]
+    fn quaternions_of_pybullet() {
+        let q = rotation_of([0.0, 0.0, 0.0, 2.0]).unwrap();
+        assert!((q.angle()).abs() < 1e-15);
+        assert!(rotation_of([0.0; 4]).is_none());
+        assert!(rotation_of([f64::NAN, 0.0, 0.0, 1.0]).is_none());
+    }
+}
