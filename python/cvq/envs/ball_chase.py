@@ -295,6 +295,27 @@ class BallChaseEnv(gym.Env):
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        # the action a policy or cvq's collection sends, a float32 or float64 array of shape
+        # (2,), skips the generic checks: tolist() gives the same doubles as asarray(float64),
+        # and a NaN (x != x) takes the generic path to its error
+        if type(action) is np.ndarray and action.shape == (2,) and action.dtype.char in "fd":
+            left, right = action.tolist()
+            if left != left or right != right:
+                left, right = self._checked_action(action)
+        else:
+            left, right = self._checked_action(action)
+        self.sim.require()
+        self.robot.drive(min(max(left, -1.0), 1.0), min(max(right, -1.0), 1.0))
+        self.sim.step()  # SUBSTEPS internal steps of FRAME_DT / SUBSTEPS
+        obs, info = self._observe()
+        goal, lost = info["goal_reached"], info["ball_lost"]
+        if self.render_mode == "human":
+            self.render()
+        return obs, self.task.reward(goal, lost), self.task.terminated(goal, lost), False, info
+
+    @staticmethod
+    def _checked_action(action: Any) -> tuple[float, float]:
+        """(left, right) of any action :meth:`step` accepts, or TypeError / ValueError."""
         if action is None:
             raise TypeError("action must be two numbers (left, right wheel torque), got None")
         if isinstance(action, np.ndarray) and action.dtype.kind == "c":
@@ -310,14 +331,7 @@ class BallChaseEnv(gym.Env):
                 raise ValueError(f"action must have 2 elements, got shape {np.shape(action)}")
         if np.isnan(a).any():
             raise ValueError(f"action contains NaN: {action!r}")
-        self.sim.require()
-        self.robot.drive(min(max(float(a[0]), -1.0), 1.0), min(max(float(a[1]), -1.0), 1.0))
-        self.sim.step()  # SUBSTEPS internal steps of FRAME_DT / SUBSTEPS
-        obs, info = self._observe()
-        goal, lost = info["goal_reached"], info["ball_lost"]
-        if self.render_mode == "human":
-            self.render()
-        return obs, self.task.reward(goal, lost), self.task.terminated(goal, lost), False, info
+        return float(a[0]), float(a[1])
 
     def render(self) -> NDArray[np.uint8] | None:
         if self.render_mode is None:
