@@ -127,12 +127,14 @@ def _actions(segmenters: Optional[Sequence[Segmenter]], obs: np.ndarray,
     if segmenters is None:
         return choose(obs)
     held = [s.held_action for s in segmenters]
-    fresh = np.array([h is None for h in held])
-    if fresh.all():
+    # Python's all() on the list, not numpy on a bool array: this runs on every frame
+    if all(h is None for h in held):
         return np.asarray(choose(obs), dtype=np.float64)
+    if all(h is not None for h in held):
+        return np.array(held, dtype=np.float64)
+    fresh = np.array([h is None for h in held])
     actions = np.empty((len(held), len(next(h for h in held if h is not None))))
-    if fresh.any():
-        actions[fresh] = choose(obs[fresh])
+    actions[fresh] = choose(obs[fresh])
     for i in np.flatnonzero(~fresh):
         actions[i] = held[i]
     return actions
@@ -157,13 +159,18 @@ def rollout(loop: Any, obs: np.ndarray, choose: Callable[[np.ndarray], np.ndarra
         final, start, rewards, terms, truncs, real, infos = loop.step(
             actions if env_action is None else env_action(actions))
         closed: List[Tuple[int, Experience, Optional[str]]] = []
-        for i in (np.flatnonzero(real) if segmenters is not None else ()):
-            seg = segmenters[i]  # type: ignore[index]
-            exp = seg.step(obs[i], actions[i], rewards[i], final[i], terms[i], truncs[i])
-            if exp is not None:
-                closed.append((int(i), exp, seg.last_reason))
-            if terms[i] or truncs[i]:
-                seg.reset()
+        if segmenters is not None:
+            # Python floats and bools of the few sub-envs (the values the segmenters would
+            # convert them to) instead of indexing numpy arrays per element
+            for i, (seg, is_real, r, term, trunc) in enumerate(zip(
+                    segmenters, real.tolist(), rewards.tolist(), terms.tolist(), truncs.tolist())):
+                if not is_real:
+                    continue
+                exp = seg.step(obs[i], actions[i], r, final[i], term, trunc)
+                if exp is not None:
+                    closed.append((i, exp, seg.last_reason))
+                if term or trunc:
+                    seg.reset()
         yield Step(obs, actions, final, start, rewards, terms, truncs, real, infos, closed)
         obs = start
 
