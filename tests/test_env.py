@@ -611,6 +611,34 @@ def test_actions_clipped_and_nan_rejected(analytic_env: BallChaseEnv) -> None:
         env.step(np.zeros(3))
 
 
+def test_every_action_form_steps_alike(analytic_env: BallChaseEnv) -> None:
+    """step() takes float32/float64 arrays of shape (2,) without its generic checks: they must
+    give the observations, rewards and infos that the same numbers give as a list, a tuple, a
+    (1, 2) array or a float16 array (the generic path), and a NaN in them must still raise."""
+    env = analytic_env
+    # exact in float16, one beyond the box (clipped)
+    torques = [(0.75, -0.25), (1.5, 0.875), (-0.375, -1.0)]
+    forms = [lambda a: np.array(a, np.float32), lambda a: np.array(a), list, tuple,
+             lambda a: np.array([a]), lambda a: np.array(a, np.float16)]
+    runs = []
+    for form in forms:
+        env.reset(seed=3, options={"ball_distance": 1.0, "ball_bearing": 5.0})
+        runs.append([env.step(form(a)) for a in torques for _ in range(4)])
+    for run in runs[1:]:
+        for (o1, r1, t1, u1, i1), (o2, r2, t2, u2, i2) in zip(runs[0], run):
+            assert o1.tobytes() == o2.tobytes() and o1.dtype == o2.dtype
+            assert (r1, t1, u1) == (r2, t2, u2)
+            assert i1.keys() == i2.keys()
+            for k in i1:
+                assert type(i1[k]) is type(i2[k])
+                np.testing.assert_array_equal(i1[k], i2[k])
+    # the torques moved the robot: the runs compare something
+    assert runs[0][0][4]["robot_pose"].tolist() != runs[0][-1][4]["robot_pose"].tolist()
+    for dtype in (np.float32, np.float64):
+        with pytest.raises(ValueError, match="action contains NaN"):
+            env.step(np.array([0.1, np.nan], dtype))
+
+
 def test_dynamics_saturate_and_turn(analytic_env: BallChaseEnv) -> None:
     env = analytic_env
     env.reset(options={"ball_distance": 20.0, "ball_bearing": 0.0})
