@@ -20,8 +20,9 @@
 //!   projected vertices, which holds every triangle) is left empty; one more than the margin
 //!   inside it and inside one triangle by more than the margin from each of that triangle's
 //!   edges is filled (the colour does not matter: every ball pixel passes the segmentation by
-//!   a wide margin, there is no specular light). Points near an edge inside the outline are
-//!   usually covered by a triangle of the other layer (front or back), which this counts.
+//!   a wide margin, there is no specular light). The renderer draws the front faces only, so a
+//!   point near an inner edge of them is undecided too: float32 may put it outside both
+//!   triangles that share the edge.
 
 use std::sync::OnceLock;
 
@@ -36,7 +37,7 @@ const MIN_DOUBLE_AREA: f64 = 0.02;
 
 /// pybullet's sphere mesh on the unit sphere: vertex directions, outward triangles and edges.
 #[derive(Debug)]
-pub struct SphereMesh {
+pub(crate) struct SphereMesh {
     pub directions: Vec<Vector3<f64>>,
     /// Counter-clockwise seen from outside.
     pub faces: Vec<[usize; 3]>,
@@ -44,7 +45,7 @@ pub struct SphereMesh {
 }
 
 /// The mesh pybullet draws for a sphere, computed once.
-pub fn sphere_mesh() -> &'static SphereMesh {
+pub(crate) fn sphere_mesh() -> &'static SphereMesh {
     static MESH: OnceLock<SphereMesh> = OnceLock::new();
     MESH.get_or_init(build_mesh)
 }
@@ -155,103 +156,180 @@ fn convex_hull(points: &[Point2<f64>]) -> Vec<Point2<f64>> {
 }
 
 /// The ball's mesh projected into a frame: the screen points of its vertices (TinyRenderer's
-/// screen, pixels, y up) and the outline.
+/// screen, pixels, y up), the outline, and how many pixels a displacement of a vertex by a
+/// metre may move it on the screen at most.
 #[derive(Debug, Clone)]
 pub struct Outline {
     points: Vec<Point2<f64>>,
     hull: Vec<Point2<f64>>,
     width: usize,
     height: usize,
+    magnification: f64,
+}
+
+/// What [`Outline::project`] needs of the camera besides its matrices.
+#[derive(Debug, Clone, Copy)]
+pub struct Frame {
+    pub width: usize,
+    pub height: usize,
+    /// The clipping planes, m: the renderer discards fragments beyond them, in float32.
+    pub near: f64,
+    pub far: f64,
 }
 
 impl Outline {
     /// The mesh of a sphere of `radius` m centred at `centre` (world) and turned by
-    /// `orientation`, seen through the OpenGL `view` and `projection` matrices pybullet gets,
-    /// in a `width` x `height` frame; None when a vertex lies at or behind the camera's plane
-    /// (the renderer clips there) or a coordinate is not finite.
+    /// `orientation`, seen through the OpenGL `view` and `projection` matrices pybullet gets;
+    /// None when a vertex lies near or beyond a clipping plane (the renderer decides those
+    /// fragments by depth, which this does not model) or a screen point is not finite.
     pub fn project(
         view: &Matrix4<f64>,
         projection: &Matrix4<f64>,
-        (width, height): (usize, usize),
+        frame: Frame,
         centre: &Point3<f64>,
         orientation: &UnitQuaternion<f64>,
         radius: f64,
     ) -> Option<Outline> {
-        let clip_from_world = projection * view;
-        let (hw, hh) = (width as f64 / 2.0, height as f64 / 2.0);
+        let (hw, hh) = (frame.width as f64 / 2.0, frame.height as f64 / 2.0);
+        let focal = (projection[(0, 0)] * hw)
+            .abs()
+            .max((projection[(1, 1)] * hh).abs());
         let mut points = Vec::with_capacity(42);
+        let mut magnification: f64 = 0.0;
         for d in &sphere_mesh().directions {
             let w = centre + orientation * (d * radius);
-            let c = clip_from_world * Vector4::new(w.x, w.y, w.z, 1.0);
-            if !c.iter().all(|v| v.is_finite()) || c.w <= 0.0 {
-                return None;
+            let eye = view * Vector4::new(w.x, w.y, w.z, 1.0);
+            let depth = -eye.z; // OpenGL's camera looks down -z
+            if !(depth > 1.5 * frame.near && depth < 0.999 * frame.far) {
+                return None; // also NaN
             }
+            let c = projection * eye;
             // the renderer's viewport: normalised device coordinates [-1, 1] onto [0, side]
-            points.push(Point2::new((c.x / c.w + 1.0) * hw, (c.y / c.w + 1.0) * hh));
+            let p = Point2::new((c.x / c.w + 1.0) * hw, (c.y / c.w + 1.0) * hh);
+            if !(p.x.abs() < 1e6 && p.y.abs() < 1e6) {
+                return None; // beyond what float32 screens resolve, or not finite
+            }
+            points.push(p);
+            // off the axis the screen magnifies a displacement by up to f |eye| / depth^2
+            magnification = magnification.max(focal * eye.xyz().norm() / (depth * depth));
         }
         let hull = convex_hull(&points);
         Some(Outline {
             points,
             hull,
-            width,
-            height,
+            width: frame.width,
+            height: frame.height,
+            magnification,
         })
     }
 
-    /// The outline's corners, counter-clockwise, in screen pixels (y up).
-    pub fn hull(&self) -> &[Point2<f64>] {
-        &self.hull
+    /// Signed depth of `p` in the outline: positive inside, the distance to the nearest edge
+    /// line.
+    fn depth(&self, p: &Point2<f64>) -> f64 {
+        let n = self.hull.len();
+        (0..n)
+            .map(|i| left_of(&self.hull[i], &self.hull[(i + 1) % n], p))
+            .fold(f64::INFINITY, f64::min)
     }
 
-    /// How surely the sample point `p` (screen pixels) is decided: its distance outside the
-    /// outline, or inside it the smaller of its depth in the outline and its depth in the
-    /// triangle that holds it deepest (0 on an edge).
-    pub fn margin(&self, p: &Point2<f64>) -> f64 {
-        let n = self.hull.len();
-        let depth = (0..n)
-            .map(|i| left_of(&self.hull[i], &self.hull[(i + 1) % n], p))
-            .fold(f64::INFINITY, f64::min);
+    /// How surely the sample point `p` (screen pixels) is decided when the outline may lie
+    /// `moved` px from where the model puts it: outside the outline, its distance to it less
+    /// `moved`; inside, the same of its depth in the outline, or its least distance to the
+    /// edges of the front triangle that holds it deepest if that is less (an inner edge moves
+    /// with both triangles that share it, so only their float32 evaluations can disagree
+    /// there); 0 or less on an edge or in no drawn triangle.
+    pub fn margin(&self, p: &Point2<f64>, moved: f64) -> f64 {
+        let depth = self.depth(p);
         if depth <= 0.0 {
-            return -depth;
+            let n = self.hull.len();
+            let distance = (0..n)
+                .map(|i| segment_distance(&self.hull[i], &self.hull[(i + 1) % n], p))
+                .fold(f64::INFINITY, f64::min);
+            return distance - moved;
         }
-        depth.min(self.deepest_triangle(p).max(0.0))
+        (depth - moved).min(self.deepest_triangle(p).max(0.0))
+    }
+
+    /// The corners of each face on the screen and twice its signed area.
+    fn triangles(&self) -> impl Iterator<Item = ([Point2<f64>; 3], f64)> + '_ {
+        sphere_mesh().faces.iter().map(|f| {
+            let [a, b, c] = f.map(|i| self.points[i]);
+            ([a, b, c], (b - a).perp(&(c - a)))
+        })
     }
 
     /// The largest, over the triangles TinyRenderer draws, of `p`'s least distance inside one.
     fn deepest_triangle(&self, p: &Point2<f64>) -> f64 {
         let mut best = f64::NEG_INFINITY;
-        for f in &sphere_mesh().faces {
-            let [a, b, c] = f.map(|i| self.points[i]);
-            let twice_area = (b - a).perp(&(c - a));
-            if twice_area.abs() <= MIN_DOUBLE_AREA {
+        for ([a, b, c], twice_area) in self.triangles() {
+            // the renderer draws front faces only (counter-clockwise on its y-up screen; a
+            // seeded exploration found a pixel the back layer covers by 1.6e-3 px left empty)
+            if twice_area <= MIN_DOUBLE_AREA {
                 continue;
             }
-            let s = twice_area.signum(); // back faces wind the other way
-            let inner = (s * left_of(&a, &b, p))
-                .min(s * left_of(&b, &c, p))
-                .min(s * left_of(&c, &a, p));
+            let inner = left_of(&a, &b, p)
+                .min(left_of(&b, &c, p))
+                .min(left_of(&c, &a, p));
             best = best.max(inner);
         }
         best
     }
 
-    /// The smallest [`Outline::margin`] over the frame's sample points, or `within` if none is
-    /// smaller. Only the points within `within` of an edge of the mesh are visited: every
-    /// other one is decided by more.
-    pub fn clearance(&self, within: f64) -> f64 {
-        let mut least = within;
+    /// The frame's sample points decided by less than `within` (their [`Outline::margin`]
+    /// for `moved`), with their margins (a point may come twice). Only points within `within +
+    /// moved` of an edge of the mesh, or inside a triangle the renderer may skip, are visited:
+    /// every other point is outside the outline by more than that, or inside a drawn triangle
+    /// by more.
+    pub fn undecided(&self, within: f64, moved: f64) -> Vec<(Point2<f64>, f64)> {
+        let mut out = Vec::new();
+        let mut keep = |p: Point2<f64>| {
+            let m = self.margin(&p, moved);
+            if m < within {
+                out.push((p, m));
+            }
+        };
+        let band = within + moved;
         for [i, j] in &sphere_mesh().edges {
             let (a, b) = (self.points[*i], self.points[*j]);
-            self.near_segment(&a, &b, within, |p| {
-                // a point farther than `within` from every edge is decided by more than that
-                if segment_distance(&a, &b, &p) < within {
-                    least = least.min(self.margin(&p));
+            self.near_segment(&a, &b, band, |p| {
+                if segment_distance(&a, &b, &p) < band {
+                    keep(p);
                 }
             });
         }
-        least
+        for (corners, twice_area) in self.triangles() {
+            if twice_area.abs() <= MIN_DOUBLE_AREA {
+                self.in_box(&corners, &mut keep);
+            }
+        }
+        out
     }
 
+    /// The smallest [`Outline::margin`] for `moved` over the frame's sample points, or
+    /// `within` if none is smaller.
+    pub fn clearance(&self, within: f64, moved: f64) -> f64 {
+        self.undecided(within, moved)
+            .iter()
+            .fold(within, |least, (_, m)| least.min(*m))
+    }
+
+    /// Calls `visit` on the frame's sample points in the bounding box of `corners`.
+    fn in_box(&self, corners: &[Point2<f64>; 3], visit: &mut impl FnMut(Point2<f64>)) {
+        let lo = |v: f64| v.ceil().max(0.0);
+        let x_hi =
+            (corners.iter().map(|p| p.x).fold(f64::MIN, f64::max)).min(self.width as f64 - 1.0);
+        let y_hi =
+            (corners.iter().map(|p| p.y).fold(f64::MIN, f64::max)).min(self.height as f64 - 1.0);
+        let mut y = lo(corners.iter().map(|p| p.y).fold(f64::MAX, f64::min));
+        while y <= y_hi {
+            let mut x = lo(corners.iter().map(|p| p.x).fold(f64::MAX, f64::min));
+            while x <= x_hi {
+                visit(Point2::new(x, y));
+                x += 1.0;
+            }
+            y += 1.0;
+        }
+    }
     /// Calls `visit` on every sample point of the frame within `within` of the segment a-b
     /// (and some a little farther): along its longer axis, the integers of the band about it.
     fn near_segment(
@@ -298,35 +376,29 @@ impl Outline {
             x += 1.0;
         }
     }
-
-    /// The pixels (row, column) of the frame a literal reading of the mesh fills: sample point
-    /// inside the outline. For tests against rendered frames.
-    pub fn filled(&self) -> Vec<(usize, usize)> {
-        let mut out = Vec::new();
-        for i in 0..self.height {
-            for j in 0..self.width {
-                let p = Point2::new(j as f64, (self.height - 1 - i) as f64);
-                let n = self.hull.len();
-                if (0..n).all(|k| left_of(&self.hull[k], &self.hull[(k + 1) % n], &p) > 0.0) {
-                    out.push((i, j));
-                }
-            }
-        }
-        out
-    }
 }
 
 /// How far, in radians, the directions of Bullet's table may lie from these: its six decimals
 /// leave them up to 9.2e-6 rad off the exact icosphere's (measured, normalised as Bullet
-/// normalises them), which moves an outline by up to that angle times the sphere's image radius.
+/// normalises them).
 pub const DIRECTION_ERROR: f64 = 1e-5;
+
+/// The extent of the scene, m (the camera's and the ball's distances from the world's origin,
+/// summed), within which the renderer's rounding was measured (the tolerance the env uses).
+/// The renderer rounds the view and model matrices to float32, so its outline drifts from the
+/// model's as their translations grow: bisected flips put it within 1.05e-4 px of the model's
+/// near the origin, 1.44e-4 px with the camera 12 m out and 4.9e-4 px at 40 m. Beyond this
+/// extent the clearance is reduced by one float32 epsilon per metre of the excess, magnified
+/// to the screen (four to nine times those drifts).
+pub const MEASURED_EXTENT: f64 = 5.0;
 
 /// [`Outline::clearance`] of the ball (its centre `ball_position` and orientation
 /// `ball_orientation`, pybullet's (x, y, z, w), in the world) in `camera`'s whole frame seen
 /// through `view` (column-major, as pybullet gets it) and the camera's projection, less what
-/// [`DIRECTION_ERROR`] may move the outline at this distance: the smallest margin by which the
-/// renderer's float32 arithmetic decides a pixel of the frame, capped at `within`. None when
-/// the model cannot tell (the sphere reaching the camera's plane).
+/// [`DIRECTION_ERROR`] and a scene beyond [`MEASURED_EXTENT`] may move the outline: the
+/// smallest margin by which the renderer's float32 arithmetic decides a pixel of the frame,
+/// capped at `within`. None when the model cannot tell (a vertex near or beyond a clipping
+/// plane).
 pub fn ball_clearance(
     camera: &Camera,
     view: &[f64; 16],
@@ -347,6 +419,12 @@ pub fn ball_clearance(
             "must hold 16 finite numbers".to_string(),
         ));
     }
+    if !ball_position.iter().all(|v| v.is_finite()) {
+        return Err(CoreError::new(
+            "ball_position",
+            format!("must be finite, got {:?}", ball_position.coords.as_slice()),
+        ));
+    }
     let orientation = rotation_of(ball_orientation).ok_or_else(|| {
         CoreError::new(
             "ball_orientation",
@@ -357,25 +435,31 @@ pub fn ball_clearance(
         )
     })?;
     let view = Matrix4::from_column_slice(view);
-    let radius = camera.params().ball_radius;
-    // the nearest point of the sphere along the optical axis (OpenGL looks down -z)
-    let nearest = -(view * ball_position.to_homogeneous()).z - radius;
-    if nearest.is_nan() || nearest <= 0.0 {
-        return Ok(None);
-    }
-    let moved = DIRECTION_ERROR * radius * camera.fx().max(camera.fy()) / nearest;
+    // the camera's position: the view's rotation transposed, applied to minus its translation
+    let rotation = view.fixed_view::<3, 3>(0, 0);
+    let camera_at = -(rotation.transpose() * view.fixed_view::<3, 1>(0, 3));
+    let excess = (camera_at.norm() + ball_position.coords.norm() - MEASURED_EXTENT).max(0.0);
+    let p = camera.params();
+    let frame = Frame {
+        width: camera.width(),
+        height: camera.height(),
+        near: p.near,
+        far: p.far,
+    };
+    let projection = camera.projection_matrix(pixel_centres);
     let outline = Outline::project(
         &view,
-        &camera.projection_matrix(pixel_centres),
-        (camera.width(), camera.height()),
+        &projection,
+        frame,
         ball_position,
         &orientation,
-        radius,
+        p.ball_radius,
     );
-    let cap = within + moved;
-    Ok(outline.map(|o| match o.clearance(cap) {
-        raw if raw >= cap => within, // exactly: (within + moved) - moved may round below it
-        raw => (raw - moved).min(within),
+    Ok(outline.map(|o| {
+        // what the rounding of Bullet's directions and of far translations may move a vertex
+        let moved =
+            (DIRECTION_ERROR * p.ball_radius + f32::EPSILON as f64 * excess) * o.magnification;
+        o.clearance(within, moved)
     }))
 }
 
@@ -440,72 +524,111 @@ mod tests {
         (view, p)
     }
 
+    const FRAME: Frame = Frame {
+        width: 64,
+        height: 48,
+        near: 0.01,
+        far: 20.0,
+    };
+
     fn outline_at(x: f64, y: f64, z: f64, yaw: f64) -> Outline {
         let (v, p) = looking_down_x();
         let q = UnitQuaternion::from_euler_angles(0.3, 0.1, yaw);
-        Outline::project(&v, &p, (64, 48), &Point3::new(x, y, z), &q, 0.11).unwrap()
+        Outline::project(&v, &p, FRAME, &Point3::new(x, y, z), &q, 0.11).unwrap()
     }
 
     #[test]
-    fn behind_the_camera_is_not_modelled() {
+    fn near_or_beyond_a_clipping_plane_is_not_modelled() {
         let (v, p) = looking_down_x();
         let q = UnitQuaternion::identity();
-        let o = Outline::project(&v, &p, (64, 48), &Point3::new(-1.0, 0.0, 0.0), &q, 0.11);
-        assert!(o.is_none());
-        let o = Outline::project(&v, &p, (64, 48), &Point3::new(f64::NAN, 0.0, 0.0), &q, 0.11);
+        let at = |x: f64| Outline::project(&v, &p, FRAME, &Point3::new(x, 0.0, 0.0), &q, 0.11);
+        assert!(at(1.0).is_some());
+        assert!(at(-1.0).is_none()); // behind the camera
+        assert!(at(0.115).is_none()); // a vertex within 1.5 near planes (0.01 m)
+        assert!(at(19.95).is_none() && at(19.8).is_some()); // reaching the far plane
+        assert!(at(f64::NAN).is_none());
+        // a view that is not rigid: finite matrices, screen points out of any float32 range
+        let mut squash = v;
+        squash[(0, 0)] = 1e300;
+        let o = Outline::project(&squash, &p, FRAME, &Point3::new(1.0, 0.0, 0.0), &q, 0.11);
         assert!(o.is_none());
     }
 
     #[test]
-    fn the_outline_holds_every_vertex_and_lies_in_the_sphere_image() {
+    fn every_vertex_lies_in_the_outline_and_corners_are_vertices() {
         let o = outline_at(1.0, 0.05, -0.02, 0.4);
         for p in &o.points {
-            assert!(o.margin(p) >= 0.0);
-            let n = o.hull.len();
-            let depth = (0..n)
-                .map(|i| left_of(&o.hull[i], &o.hull[(i + 1) % n], p))
-                .fold(f64::INFINITY, f64::min);
-            assert!(depth >= -1e-9, "vertex outside the hull by {}", -depth);
+            assert!(
+                o.depth(p) >= -1e-9,
+                "vertex outside the outline by {}",
+                -o.depth(p)
+            );
+        }
+        for c in &o.hull {
+            assert!(o.points.contains(c));
         }
         assert!(o.hull.len() >= 8);
     }
 
     #[test]
-    fn a_sample_point_on_an_edge_has_no_clearance() {
-        // slide the ball sideways until a hull corner... simpler: a point on the hull's edge
+    fn margins_on_an_edge_and_far_outside() {
         let o = outline_at(1.0, 0.0, 0.0, 0.0);
         let (a, b) = (o.hull[0], o.hull[1]);
         let mid = Point2::new((a.x + b.x) / 2.0, (a.y + b.y) / 2.0);
-        assert!(o.margin(&mid) < 1e-9);
-        assert!(o.margin(&Point2::new(-50.0, -50.0)) > 10.0);
+        assert!(o.margin(&mid, 0.0) < 1e-9 && o.margin(&mid, 1e-3) < 0.0);
+        // outside, the margin is the distance to the outline (its nearest corner here)
+        let far = Point2::new(-50.0, -50.0);
+        let nearest = o
+            .hull
+            .iter()
+            .map(|c| (c - far).norm())
+            .fold(f64::INFINITY, f64::min);
+        let edges = (0..o.hull.len())
+            .map(|i| segment_distance(&o.hull[i], &o.hull[(i + 1) % o.hull.len()], &far))
+            .fold(f64::INFINITY, f64::min);
+        assert!((o.margin(&far, 0.0) - edges).abs() < 1e-12 && edges <= nearest);
+        assert!((o.margin(&far, 0.5) - (edges - 0.5)).abs() < 1e-12);
     }
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(48))]
 
-        // the fast clearance (sample points near the edges) against every sample point of the
-        // frame, read literally
+        // the points the fast path finds undecided (near an edge or in a skippable triangle)
+        // against every sample point of the frame, read literally: the same set
         #[test]
-        fn clearance_is_the_least_margin_over_the_frame(
+        fn undecided_points_are_those_of_the_whole_frame(
             x in 0.4f64..2.5, y in -0.3f64..0.3, z in -0.25f64..0.25, yaw in -3.2f64..3.2,
-            within in 0.001f64..0.5,
+            log_within in (1e-4f64).ln()..(0.5f64).ln(),
+            moved in prop_oneof![Just(0.0), 0.0f64..1e-3],
         ) {
+            let within = log_within.exp();
             let o = outline_at(x, y, z, yaw);
-            let mut slow = within;
+            let mut slow = Vec::new();
             for i in 0..o.height {
                 for j in 0..o.width {
-                    slow = slow.min(o.margin(&Point2::new(j as f64, i as f64)));
+                    let p = Point2::new(j as f64, i as f64);
+                    if o.margin(&p, moved) < within {
+                        slow.push((j, i));
+                    }
                 }
             }
-            prop_assert_eq!(o.clearance(within), slow);
+            let mut fast: Vec<(usize, usize)> = o
+                .undecided(within, moved)
+                .iter()
+                .map(|(p, _)| (p.x as usize, p.y as usize))
+                .collect();
+            fast.sort_unstable();
+            fast.dedup();
+            slow.sort_unstable();
+            prop_assert_eq!(fast, slow);
         }
 
         #[test]
         fn inside_points_are_in_a_triangle(
             x in 0.4f64..2.5, yaw in -3.2f64..3.2, u in 0.0f64..1.0, v in 0.0f64..1.0,
         ) {
-            // a point inside the outline lies inside some drawn triangle (front and back
-            // layers each cover the outline)
+            // a point inside the outline lies inside some drawn triangle (the front faces
+            // cover the outline)
             let o = outline_at(x, 0.0, 0.0, yaw);
             let h = &o.hull;
             let c = h.iter().fold(Vector2::zeros(), |s, p| s + p.coords) / h.len() as f64;
@@ -513,6 +636,39 @@ mod tests {
             let on = h[k] + (h[(k + 1) % h.len()] - h[k]) * v;
             let p = Point2::from(c + (on.coords - c) * 0.9);
             prop_assert!(o.deepest_triangle(&p) > 0.0);
+        }
+
+        // a point decided by a margin m keeps its side when every vertex moves by less: the
+        // margin means what it says
+        #[test]
+        fn a_margin_survives_moving_the_vertices_by_less(
+            x in 0.4f64..2.5, yaw in -3.2f64..3.2, px in 0.0f64..64.0, py in 0.0f64..48.0,
+            seed in 0u64..1000,
+        ) {
+            let o = outline_at(x, 0.0, 0.0, yaw);
+            let p = Point2::new(px.floor(), py.floor());
+            let m = o.margin(&p, 0.0);
+            prop_assume!(m > 1e-6);
+            let inside = o.depth(&p) > 0.0;
+            let mut jiggled = o.clone();
+            let mut k = seed;
+            for q in jiggled.points.iter_mut() {
+                k = k.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let angle = (k >> 11) as f64 / (1u64 << 53) as f64 * std::f64::consts::TAU;
+                *q += Vector2::new(angle.cos(), angle.sin()) * (0.99 * m);
+            }
+            jiggled.hull = convex_hull(&jiggled.points);
+            prop_assert_eq!(jiggled.depth(&p) > 0.0, inside);
+            if inside {
+                // the front triangle that held it deepest still holds it
+                let inner = |o: &Outline, f: &[usize; 3]| {
+                    let [a, b, c] = f.map(|i| o.points[i]);
+                    left_of(&a, &b, &p).min(left_of(&b, &c, &p)).min(left_of(&c, &a, &p))
+                };
+                let faces = &sphere_mesh().faces;
+                let deepest = faces.iter().max_by(|f, g| inner(&o, f).total_cmp(&inner(&o, g)));
+                prop_assert!(inner(&jiggled, deepest.unwrap()) > 0.0);
+            }
         }
     }
 
@@ -536,17 +692,46 @@ mod tests {
         let c = ball_clearance(&cam, &view, &far_ahead, q, 0.4, true)
             .unwrap()
             .unwrap();
-        assert!(c <= 0.4);
-        // a cap so small that no sample point comes that near: exactly the cap
-        let tiny = ball_clearance(&cam, &view, &far_ahead, q, 1e-300, true)
+        // the same as the outline's own, less the allowance for Bullet's directions
+        let frame = Frame {
+            width: cam.width(),
+            height: cam.height(),
+            near: 0.01,
+            far: 20.0,
+        };
+        let o = Outline::project(
+            &Matrix4::from_column_slice(&view),
+            &cam.projection_matrix(true),
+            frame,
+            &far_ahead,
+            &rotation_of(q).unwrap(),
+            0.11,
+        )
+        .unwrap();
+        let moved = DIRECTION_ERROR * 0.11 * o.magnification;
+        assert!(moved > 0.0 && moved < 1e-3, "{}", moved);
+        assert_eq!(c, o.clearance(0.4, moved));
+        assert!(c <= o.clearance(0.4, 0.0));
+        // the camera and the ball 30 m out: the same image, less clearance
+        let mut far_view = Matrix4::from_column_slice(&view);
+        let shift = far_view.fixed_view::<3, 3>(0, 0) * Vector3::new(30.0, 0.0, 0.0);
+        for k in 0..3 {
+            far_view[(k, 3)] -= shift[k];
+        }
+        let mut v = [0.0; 16];
+        v.copy_from_slice(far_view.as_slice());
+        let out = far_ahead + Vector3::new(30.0, 0.0, 0.0);
+        let c_far = ball_clearance(&cam, &v, &out, q, 0.4, true)
             .unwrap()
             .unwrap();
-        assert!(tiny == 1e-300 || tiny < 0.0, "{}", tiny);
-        // behind the robot, behind the camera's plane: the model cannot tell
-        let behind = Point3::new(-1.0, 0.0, 0.11);
-        assert_eq!(
-            ball_clearance(&cam, &view, &behind, q, 0.4, true).unwrap(),
-            None
+        let extra =
+            (f32::EPSILON as f64) * (out.coords.norm() + 30.0 - MEASURED_EXTENT) * o.magnification;
+        let want = o.clearance(0.4, moved + extra);
+        assert!(
+            (c_far - want).abs() < 1e-9 && c_far < c,
+            "{} {}",
+            c_far,
+            want
         );
     }
 
@@ -573,6 +758,9 @@ mod tests {
         );
         let e = ball_clearance(&cam, &view, &p, [0.0; 4], 0.1, true).unwrap_err();
         assert_eq!(e.arg, "ball_orientation");
+        let nan = Point3::new(f64::NAN, 0.0, 0.11);
+        let e = ball_clearance(&cam, &view, &nan, q, 0.1, true).unwrap_err();
+        assert_eq!(e.arg, "ball_position");
     }
 
     #[test]

@@ -355,11 +355,15 @@ def _window_and_full(env: BallChaseEnv) -> tuple[BallImage, BallImage, np.ndarra
     return windowed, segment_ball(full), full
 
 
-def test_window_equals_full_frame_on_1000_poses(analytic_env: BallChaseEnv) -> None:
+def test_window_equals_full_frame_on_1000_poses(analytic_env: BallChaseEnv,
+                                               monkeypatch: pytest.MonkeyPatch) -> None:
     """The centroid, area, visibility and fully_in_view of the windowed observation are the
     full frame's, bit for bit, and the window's pixels are the full frame's crop (TinyRenderer
-    computes in float32, so a shade may differ by one unit; the ball's pixels do not move)."""
+    computes in float32, so a shade may differ by one unit; the ball's pixels do not move).
+    The window's own rules, without the outline guard (tests/test_outline.py tests it): every
+    window the model predicts is rendered."""
     env = analytic_env  # drives without rendering; its renderer renders on demand
+    monkeypatch.setattr(env._renderer, "guard", False)
     rng = np.random.default_rng(16)
     renderer = env._renderer
     renderer.windowed = True
@@ -378,19 +382,21 @@ def test_window_equals_full_frame_on_1000_poses(analytic_env: BallChaseEnv) -> N
     counts = renderer.counts
     # the windows did the work, balls cut by the border included; no frame at all where the
     # model proves the ball out of sight (a third of the poses put it out of view), whole
-    # frames where it cannot tell or a pixel lies within the rounding of the outline
+    # frames where it cannot tell or a pixel lies within the rounding of the outline (how rarely:
+    # tests/test_outline.py and bench/env.py)
     assert counts["window"] > 400 and counts["window (cut)"] > 100, counts
-    assert counts["outline"] < 0.2 * (counts["window"] + counts["window (cut)"]), counts
     assert counts["window"] + counts["window (cut)"] + counts["unpredicted"] + counts["outline"] \
         + counts["empty window"] + counts["out of sight"] == 1000, counts
 
 
 @pytest.mark.parametrize("distance", [0.3, 0.4, 0.5, 0.8, 1.5, 3.0, 6.0, 12.0, 20.0])
-def test_window_at_every_distance(analytic_env: BallChaseEnv, distance: float) -> None:
+def test_window_at_every_distance(analytic_env: BallChaseEnv, distance: float,
+                                  monkeypatch: pytest.MonkeyPatch) -> None:
     """From the nearest placement (0.3 m) through the goal (0.5 m) to the far limit (20 m),
     straight ahead and towards both sides and corners, partly out of view included: the
-    window is used and gives the full frame's numbers."""
+    window is used and gives the full frame's numbers (the window's rules, unguarded)."""
     env = analytic_env
+    monkeypatch.setattr(env._renderer, "guard", False)
     env.reset(seed=0)
     renderer = env._renderer
     renderer.counts.clear()
@@ -404,8 +410,10 @@ def test_window_at_every_distance(analytic_env: BallChaseEnv, distance: float) -
     assert renderer.counts["window"] + renderer.counts["window (cut)"] >= 3, renderer.counts
 
 
-def test_window_of_a_ball_partly_out_of_view(analytic_env: BallChaseEnv) -> None:
+def test_window_of_a_ball_partly_out_of_view(analytic_env: BallChaseEnv,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
     env = analytic_env
+    monkeypatch.setattr(env._renderer, "guard", False)  # the window's rules for cut balls
     env.reset(seed=0)
     renderer = env._renderer
     for distance, bearing in [(1.0, 34.0), (2.0, -31.0), (0.3, 50.0), (0.5, -47.0)]:
@@ -432,6 +440,7 @@ def test_window_falls_back_to_the_full_frame(analytic_env: BallChaseEnv,
     env = analytic_env
     env.reset(seed=0, options={"ball_distance": 1.0, "ball_bearing": 5.0})
     renderer = env._renderer
+    monkeypatch.setattr(renderer, "guard", False)  # the edges' rule, not the outline's
     true_window = env.camera.ball_window
 
     def shrunk(ball_robot, margin=2.0):
@@ -484,7 +493,9 @@ def test_windowed_episodes_equal_full_frame_episodes() -> None:
         np.testing.assert_array_equal(on.camera_image(),
                                       on._renderer.frame(on._camera_view())[..., :3])
     assert frames > 150
-    assert on._renderer.counts["window"] > 0.8 * frames, on._renderer.counts
+    # windows predicted on most frames (the guard sends some to the whole frame: "outline")
+    assert on._renderer.counts["window"] + on._renderer.counts["outline"] > 0.8 * frames, \
+        on._renderer.counts
     assert set(off._renderer.counts) == {"off"}
     on.close()
     off.close()

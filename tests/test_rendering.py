@@ -171,4 +171,5 @@ def test_no_ball_pixel_where_the_model_sees_none(env: BallChaseEnv) -> None:
     counts = renderer.counts
     assert counts["out of sight"] > 500 and skipped == counts["out of sight"] + \
         counts["empty window"], counts
-    assert counts["window"] > 500 and counts["window (cut)"] > 100, counts
+    # windows predicted (the guard sends some of them to the whole frame: "outline")
+    assert counts["window"] + counts["outline"] > 500 and counts["window (cut)"] > 100, counts

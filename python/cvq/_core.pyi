@@ -1117,11 +1117,15 @@ class Camera:
 
         Returns:
             The clearance, ``<= within`` (negative when a sample point may lie on the wrong
-            side); None when the model cannot tell (the sphere reaching the camera's plane).
+            side); None when the model cannot tell: a vertex of the mesh near or beyond a
+            clipping plane (the renderer decides those fragments by depth). Beyond 5 m of
+            scene (the camera's and the ball's distances from the origin, summed; where the
+            renderer's rounding was measured) the clearance is also reduced by a float32
+            epsilon per metre of the excess, magnified to the screen.
 
         Raises:
-            ValueError: ``within`` out of range, ``view`` not finite, ``ball_orientation`` zero
-            or not finite.
+            ValueError: ``within`` out of range, ``view`` not 16 finite numbers,
+            ``ball_position`` not finite, ``ball_orientation`` zero or not finite.
         """
 
     def window_projection(self, window: tuple[int, int, int, int],

@@ -17,7 +17,8 @@ sample point lies within the rounding of the ball's outline could fall on the ot
 in the window. The core's model of the mesh (:meth:`CameraModel.outline_clearance`) says how
 far every sample point lies from the edges that decide it; a window is trusted only when that
 clearance is at least ``OUTLINE_TOLERANCE``, so the observation is the full frame's bit for bit.
-The stage's whole frame is rendered when the model cannot tell (``"unpredicted"``), a sample
+The stage's whole frame is rendered when the model cannot tell (``"unpredicted"``: an image
+that is not an ellipse, the ball near a clipping plane), a sample
 point lies near the outline (``"outline"``) or a ball pixel lies on an inner edge of the window
 (``"edge"``); :attr:`RenderedCamera.counts` counts what each observation did. Images
 (``camera_image()``, the image observations, ``render()``) are whole frames of the scene.
@@ -92,6 +93,11 @@ class RenderedCamera:
         #: stage; False renders them from the scene, as cvq 0.3.0 did (a check, and the
         #: benchmark's before)
         self.ball_alone = True
+        #: windows are trusted only when the core's model of the ball's mesh decides every
+        #: pixel (``OUTLINE_TOLERANCE``); False trusts every window whose inner edges hold no
+        #: ball pixel, as 0.4's first windows did (about one exploring frame in 3,300 then
+        #: differs from the whole frame by a pixel): a check of the window's own rules
+        self.guard = True
         self.ball_asset = ball_asset
         self._stage: BallStage | None = None
         #: how each observation was made: "window", or the reason the whole frame was needed
@@ -117,8 +123,8 @@ class RenderedCamera:
                 self.counts["out of sight"] += 1
                 return _NO_BALL, None
             reason = "unpredicted"
-        elif not self._decided(view, ball_pose):
-            reason = "outline"
+        elif (doubt := self._doubt(view, ball_pose)) is not None:
+            reason = doubt
         else:
             rgba = image(window.width, window.height, view, self.camera.window_projection(window))
             ball, edge = segment_window(rgba, window, self.size)
@@ -133,12 +139,17 @@ class RenderedCamera:
         self.counts[reason] += 1
         return segment_ball(image(*self.size, view, self.projection)), None
 
-    def _decided(self, view: Sequence[float], ball_pose: Pose) -> bool:
-        """Whether every pixel's sample point lies farther than ``OUTLINE_TOLERANCE`` from
-        the mesh edges that decide it: then float32 rounding cannot fill a pixel in the window
-        that the whole frame leaves empty, or the other way."""
+    def _doubt(self, view: Sequence[float], ball_pose: Pose) -> str | None:
+        """Why the window cannot be trusted to fill the whole frame's pixels, or None: the
+        model cannot tell (``"unpredicted"``), or a sample point lies within the rounding of an
+        edge (``"outline"``: float32 could fill it in the window and not in the whole frame, or
+        the other way)."""
+        if not self.guard:
+            return None
         clearance = self.camera.outline_clearance(view, ball_pose, self.OUTLINE_TOLERANCE)
-        return clearance is not None and clearance >= self.OUTLINE_TOLERANCE
+        if clearance is None:
+            return "unpredicted"
+        return "outline" if clearance < self.OUTLINE_TOLERANCE else None
 
     def _image_of_the_ball(self, ball_pose: Pose) -> Callable[..., NDArray[np.uint8]]:
         """``image(width, height, view, projection)`` of the ball's stage with the ball at
