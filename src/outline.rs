@@ -162,6 +162,10 @@ fn convex_hull(points: &[Point2<f64>]) -> Vec<Point2<f64>> {
 pub struct Outline {
     points: Vec<Point2<f64>>,
     hull: Vec<Point2<f64>>,
+    /// The faces the renderer draws (front faces above its degenerate-triangle test) and the
+    /// ones it may skip (thinner), as screen triangles: sorted once, used for every point.
+    drawn: Vec<[Point2<f64>; 3]>,
+    thin: Vec<[Point2<f64>; 3]>,
     width: usize,
     height: usize,
     magnification: f64,
@@ -214,9 +218,23 @@ impl Outline {
             magnification = magnification.max(focal * eye.xyz().norm() / (depth * depth));
         }
         let hull = convex_hull(&points);
+        let (mut drawn, mut thin) = (Vec::new(), Vec::new());
+        for f in &sphere_mesh().faces {
+            let [a, b, c] = f.map(|i| points[i]);
+            let twice_area = (b - a).perp(&(c - a));
+            // the renderer draws front faces only (counter-clockwise on its y-up screen; a
+            // seeded exploration found a pixel the back layer covers by 1.6e-3 px left empty)
+            if twice_area > MIN_DOUBLE_AREA {
+                drawn.push([a, b, c]);
+            } else if twice_area.abs() <= MIN_DOUBLE_AREA {
+                thin.push([a, b, c]);
+            }
+        }
         Some(Outline {
             points,
             hull,
+            drawn,
+            thin,
             width: frame.width,
             height: frame.height,
             magnification,
@@ -250,42 +268,39 @@ impl Outline {
         (depth - moved).min(self.deepest_triangle(p).max(0.0))
     }
 
-    /// The corners of each face on the screen and twice its signed area.
-    fn triangles(&self) -> impl Iterator<Item = ([Point2<f64>; 3], f64)> + '_ {
-        sphere_mesh().faces.iter().map(|f| {
-            let [a, b, c] = f.map(|i| self.points[i]);
-            ([a, b, c], (b - a).perp(&(c - a)))
-        })
-    }
-
     /// The largest, over the triangles TinyRenderer draws, of `p`'s least distance inside one.
     fn deepest_triangle(&self, p: &Point2<f64>) -> f64 {
-        let mut best = f64::NEG_INFINITY;
-        for ([a, b, c], twice_area) in self.triangles() {
-            // the renderer draws front faces only (counter-clockwise on its y-up screen; a
-            // seeded exploration found a pixel the back layer covers by 1.6e-3 px left empty)
-            if twice_area <= MIN_DOUBLE_AREA {
-                continue;
-            }
-            let inner = left_of(&a, &b, p)
-                .min(left_of(&b, &c, p))
-                .min(left_of(&c, &a, p));
-            best = best.max(inner);
-        }
-        best
+        self.drawn
+            .iter()
+            .map(|[a, b, c]| left_of(a, b, p).min(left_of(b, c, p)).min(left_of(c, a, p)))
+            .fold(f64::NEG_INFINITY, f64::max)
     }
 
     /// The frame's sample points decided by less than `within` (their [`Outline::margin`]
-    /// for `moved`), with their margins (a point may come twice). Only points within `within +
-    /// moved` of an edge of the mesh, or inside a triangle the renderer may skip, are visited:
-    /// every other point is outside the outline by more than that, or inside a drawn triangle
-    /// by more.
+    /// for `moved`), with their margins (a point may come twice).
     pub fn undecided(&self, within: f64, moved: f64) -> Vec<(Point2<f64>, f64)> {
         let mut out = Vec::new();
+        self.each_undecided(within, moved, |p, m| out.push((p, m)));
+        out
+    }
+
+    /// The smallest [`Outline::margin`] for `moved` over the frame's sample points, or
+    /// `within` if none is smaller.
+    pub fn clearance(&self, within: f64, moved: f64) -> f64 {
+        let mut least = within;
+        self.each_undecided(within, moved, |_, m| least = least.min(m));
+        least
+    }
+
+    /// Calls `found(p, margin)` on the points of [`Outline::undecided`]. Only points within
+    /// `within + moved` of an edge of the mesh, or inside a triangle the renderer may skip,
+    /// are visited: every other point is outside the outline by more than that, or inside a
+    /// drawn triangle by more.
+    fn each_undecided(&self, within: f64, moved: f64, mut found: impl FnMut(Point2<f64>, f64)) {
         let mut keep = |p: Point2<f64>| {
             let m = self.margin(&p, moved);
             if m < within {
-                out.push((p, m));
+                found(p, m);
             }
         };
         let band = within + moved;
@@ -297,39 +312,39 @@ impl Outline {
                 }
             });
         }
-        for (corners, twice_area) in self.triangles() {
-            if twice_area.abs() <= MIN_DOUBLE_AREA {
-                self.in_box(&corners, &mut keep);
-            }
+        for corners in &self.thin {
+            self.in_box(corners, &mut keep);
         }
-        out
-    }
-
-    /// The smallest [`Outline::margin`] for `moved` over the frame's sample points, or
-    /// `within` if none is smaller.
-    pub fn clearance(&self, within: f64, moved: f64) -> f64 {
-        self.undecided(within, moved)
-            .iter()
-            .fold(within, |least, (_, m)| least.min(*m))
     }
 
     /// Calls `visit` on the frame's sample points in the bounding box of `corners`.
     fn in_box(&self, corners: &[Point2<f64>; 3], visit: &mut impl FnMut(Point2<f64>)) {
-        let lo = |v: f64| v.ceil().max(0.0);
-        let x_hi =
-            (corners.iter().map(|p| p.x).fold(f64::MIN, f64::max)).min(self.width as f64 - 1.0);
-        let y_hi =
-            (corners.iter().map(|p| p.y).fold(f64::MIN, f64::max)).min(self.height as f64 - 1.0);
-        let mut y = lo(corners.iter().map(|p| p.y).fold(f64::MAX, f64::min));
-        while y <= y_hi {
-            let mut x = lo(corners.iter().map(|p| p.x).fold(f64::MAX, f64::min));
-            while x <= x_hi {
+        let (xs, ys) = (corners.map(|p| p.x), corners.map(|p| p.y));
+        let lo = |v: [f64; 3]| {
+            v.iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min)
+                .ceil()
+                .max(0.0)
+        };
+        let hi = |v: [f64; 3], n: usize| {
+            v.iter()
+                .copied()
+                .fold(f64::NEG_INFINITY, f64::max)
+                .min(n as f64 - 1.0)
+        };
+        let (x0, x1, y1) = (lo(xs), hi(xs, self.width), hi(ys, self.height));
+        let mut y = lo(ys);
+        while y <= y1 {
+            let mut x = x0;
+            while x <= x1 {
                 visit(Point2::new(x, y));
                 x += 1.0;
             }
             y += 1.0;
         }
     }
+
     /// Calls `visit` on every sample point of the frame within `within` of the segment a-b
     /// (and some a little farther): along its longer axis, the integers of the band about it.
     fn near_segment(
