@@ -1,16 +1,23 @@
-"""Tests of the rendered camera's ball stage (cvq.envs.rendering): the ball alone, in a client
-of its own, renders the scene's ball pixels bit for bit, windows and whole frames."""
+"""Tests of the rendered camera (cvq.envs.rendering): the observation, the ball's window
+rendered on its stage, stays within ``CENTROID_TOL`` px of the whole frame's centroid and
+``AREA_TOL`` px of its area, and the stage holds the ball alone."""
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pytest
 
-from cvq.envs import IMAGE_SIZE
+from cvq.envs import GOAL, IMAGE_SIZE
 from cvq.envs.ball_chase import BallChaseEnv
-from cvq.envs.camera import segment_ball
-from test_env import _pose
+from cvq.envs.camera import BallImage, segment_ball
+from cvq.envs.rendering import Tally
 
 WIDTH, HEIGHT = IMAGE_SIZE
+#: how far the observation may stray from the whole frame's segmentation: TinyRenderer's
+#: float32 rounding may flip a pixel on the ball's outline in the window and not in the frame
+CENTROID_TOL = 0.05
+AREA_TOL = 2.0
 
 
 def ball_mask(rgba: np.ndarray) -> np.ndarray:
@@ -23,15 +30,27 @@ def ball_pose(env: BallChaseEnv):
     return env.sim.base_pose(env.task.ball)
 
 
-def assert_same_ball(scene: np.ndarray, stage: np.ndarray) -> int:
-    """The stage's image holds the scene's ball pixels, in the same places and colours, and
-    nothing else (every pixel of the stage's ball is ball by the colour rule); returns the
-    number of ball pixels."""
-    mask = ball_mask(scene)
-    np.testing.assert_array_equal(ball_mask(stage), mask)
-    np.testing.assert_array_equal(stage[mask], scene[mask])
-    assert (stage[~mask] == 255).all()  # the clear colour: no other body on the stage
-    return int(mask.sum())
+def random_pose(env: BallChaseEnv, rng: np.random.Generator) -> None:
+    """A seeded random pose: a few frames of random driving (the body pitching), then the
+    ball placed log-uniformly from touching the robot (0.3 m) to the far plane (20 m), at a
+    bearing that may put it partly or wholly out of view, and sometimes set rolling."""
+    env.reset(seed=int(rng.integers(1 << 30)))
+    for _ in range(int(rng.integers(0, 8))):
+        env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+    env.place_ball(math.exp(rng.uniform(math.log(0.3), math.log(20.0))), rng.uniform(-60, 60))
+    if rng.uniform() < 0.3:
+        env.push_ball(rng.uniform(-2, 2, 2))
+        for _ in range(int(rng.integers(1, 6))):
+            env.step(np.zeros(2, np.float32))
+
+
+def assert_close_to_the_frame(seen: BallImage, whole: BallImage, where: object) -> None:
+    """The observation ``seen`` against the whole frame's segmentation ``whole``."""
+    assert abs(seen.area - whole.area) <= AREA_TOL, (where, seen, whole)
+    if seen.visible and whole.visible:
+        assert math.dist(seen.centroid, whole.centroid) <= CENTROID_TOL, (where, seen, whole)
+    else:  # a sliver of at most AREA_TOL pixels, seen in one and not the other
+        assert max(seen.area, whole.area) <= AREA_TOL, (where, seen, whole)
 
 
 @pytest.fixture(scope="module")
@@ -41,28 +60,78 @@ def env() -> BallChaseEnv:
     e.close()
 
 
-def test_stage_renders_the_scene_ball_pixels_on_600_poses(env: BallChaseEnv) -> None:
-    """Whole frames and the ball's windows, at seeded poses from touching the robot to 20 m,
-    partly or wholly out of view, rolling: the floor and the robot never change a ball pixel."""
-    rng = np.random.default_rng(1016)
+@pytest.mark.slow
+def test_observation_is_the_whole_frame_on_400_poses(env: BallChaseEnv) -> None:
+    """Seeded poses from touching the robot to 20 m, rolling, partly or wholly out of view:
+    the observation is the whole frame's within the tolerances, and windows made it."""
+    rng = np.random.default_rng(26)
+    renderer = env._renderer
+    renderer.tally = Tally()
+    cut = 0
+    for k in range(400):
+        random_pose(env, rng)
+        view = env._camera_view()
+        seen, _ = renderer.observe(view, env.ball_in_robot_frame(), ball_pose(env))
+        whole = segment_ball(renderer.frame(view))
+        assert_close_to_the_frame(seen, whole, k)
+        cut += whole.visible and not whole.fully_in_view
+    tally = renderer.tally
+    assert tally.windows > 250 and tally.unseen > 50 and cut > 30, (tally, cut)
+    assert tally.windows + tally.whole_frames + tally.unseen == 400
+
+
+def chase(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Wheel torques that steer the ball's centroid towards the goal, with some noise."""
+    forward = np.clip((GOAL[1] - obs[1]) / 40.0, -0.6, 1.0)
+    turn = np.clip((GOAL[0] - obs[0]) / 40.0, -0.5, 0.5)
+    a = np.array([forward - turn, forward + turn]) + rng.normal(0.0, 0.2, 2)
+    return np.clip(a, -1.0, 1.0).astype(np.float32)
+
+
+def test_observation_is_the_whole_frame_along_episodes() -> None:
+    """Seeded episodes that chase the ball, with pushes, to the goal: at every frame the
+    observation and ``info["ball_area"]`` are the whole frame's within the tolerances."""
+    env = BallChaseEnv()
+    rng = np.random.default_rng(2026)
+    goals = frames = 0
+    for episode in range(5):
+        obs, info = env.reset(seed=int(rng.integers(1 << 30)))
+        pushes = set(rng.integers(5, 60, 2).tolist())
+        for t in range(120):
+            if t in pushes:
+                env.push_ball(rng.uniform(-1.0, 1.0, 2))
+            obs, _, term, trunc, info = env.step(chase(obs, rng))
+            whole = segment_ball(env._renderer.frame(env._camera_view()))
+            seen = BallImage(tuple(obs), info["ball_area"], info["ball_visible"], False)
+            assert_close_to_the_frame(seen, whole, (episode, t))
+            frames += 1
+            if term or trunc:
+                goals += info["goal_reached"]
+                break
+    assert goals >= 3 and env._renderer.tally.windows > 0.8 * frames, \
+        (goals, frames, env._renderer.tally)
+    env.close()
+
+
+def test_a_window_missing_part_of_the_ball_falls_back_to_the_whole_frame(
+        env: BallChaseEnv, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A window with a ball pixel on an inner edge (here: made too small) is not trusted: the
+    stage's whole frame is rendered instead."""
+    env.reset(seed=0, options={"ball_distance": 1.0, "ball_bearing": 5.0})
     renderer, camera = env._renderer, env.camera
-    seen = windows = 0
-    for _ in range(600):
-        _pose(env, rng)
-        view, pose = env._camera_view(), ball_pose(env)
-        image = renderer._image_of_the_ball(pose)
-        scene = renderer.frame(view).copy()
-        stage = image(WIDTH, HEIGHT, view, renderer.projection).copy()
-        n = assert_same_ball(scene, stage)
-        assert segment_ball(scene).area == n  # the literal rule is segment_ball's
-        seen += n > 0
-        w = camera.ball_window(env.ball_in_robot_frame(), renderer.MARGIN)
-        if w is not None:
-            projection = camera.window_projection(w)
-            assert_same_ball(env.sim.image(w.width, w.height, view, projection).copy(),
-                             image(w.width, w.height, view, projection))
-            windows += 1
-    assert seen > 350 and windows > 350, (seen, windows)
+    true_window = camera.ball_window
+
+    def shrunk(self, ball_robot, margin=2.0):
+        w = true_window(ball_robot, margin)
+        return w._replace(x0=w.x0 + 6, width=w.width - 12)
+
+    monkeypatch.setattr(type(camera), "ball_window", shrunk)
+    renderer.tally = Tally()
+    view = env._camera_view()
+    seen, _ = renderer.observe(view, env.ball_in_robot_frame(), ball_pose(env))
+    assert renderer.tally == Tally(whole_frames=1)
+    whole = segment_ball(renderer.frame(view))
+    assert whole.visible and seen.area == whole.area and seen.centroid == whole.centroid
 
 
 def test_the_robot_is_never_in_view() -> None:
@@ -83,32 +152,6 @@ def test_the_robot_is_never_in_view() -> None:
             if t % 6 == 0:
                 assert (env.camera_image() == 255).all(), (episode, t)
     env.close()
-
-
-def test_scene_windows_give_the_same_episodes() -> None:
-    """``ball_alone = False`` (cvq 0.3.0's windows of the whole scene, the benchmark's before)
-    gives the same observations and infos along seeded episodes with pushes."""
-    envs = [BallChaseEnv(), BallChaseEnv()]
-    envs[1]._renderer.ball_alone = False
-    rng = np.random.default_rng(3)
-    actions = rng.uniform(-1, 1, (120, 2)).astype(np.float32)
-    seqs = []
-    for e in envs:
-        e.reset(seed=5)
-        seq = []
-        for t, a in enumerate(actions):
-            if t % 40 == 20:
-                e.push_ball([1.5, -1.0])
-            obs, reward, term, _, info = e.step(a)
-            seq.append((obs.tobytes(), info["ball_area"], info["ball_visible"], reward))
-            if term:
-                e.reset()
-        seqs.append(seq)
-    assert seqs[0] == seqs[1]
-    assert envs[0]._renderer._stage is not None and envs[1]._renderer._stage is None
-    for e in envs:
-        assert e._renderer.counts["window"] > 60, e._renderer.counts
-        e.close()
 
 
 def test_the_stage_opens_on_first_use_and_closes_with_the_env() -> None:
@@ -137,19 +180,19 @@ def sphere_mask(camera, ball_robot) -> np.ndarray:
     return (dot > 0) & (dot ** 2 >= (c @ c - camera.ball_radius ** 2) * (d * d).sum(-1))
 
 
+@pytest.mark.slow
 def test_no_ball_pixel_where_the_model_sees_none(env: BallChaseEnv) -> None:
     """pybullet's sphere is inscribed in the ball: on 2,000 seeded poses (in view, cut by the
     border, beside, behind the camera, beside it at its plane, from touching the robot to
-    20 m), every rendered ball pixel is a pixel of the sphere; and where the renderer skips
-    the whole frame ("out of sight", "empty window") the whole frame, of the stage and of the
-    scene, holds no ball pixel."""
+    20 m), every rendered ball pixel is a pixel of the sphere; and where the camera model
+    proves the ball out of sight (no frame rendered) the scene's whole frame holds no ball
+    pixel."""
     rng = np.random.default_rng(2016)
     renderer, camera = env._renderer, env.camera
-    renderer.counts.clear()
-    skipped = 0
+    unseen = 0
     for k in range(2000):
         if k % 2:
-            _pose(env, rng)
+            random_pose(env, rng)
         else:  # anywhere around the robot
             env.reset(seed=int(rng.integers(1 << 30)))
             for _ in range(int(rng.integers(0, 4))):
@@ -157,19 +200,11 @@ def test_no_ball_pixel_where_the_model_sees_none(env: BallChaseEnv) -> None:
             env.place_ball(float(np.exp(rng.uniform(np.log(0.3), np.log(20.0)))),
                            rng.uniform(-180, 180))
         view, pose, ball = env._camera_view(), ball_pose(env), env.ball_in_robot_frame()
-        stage = renderer._image_of_the_ball(pose)(WIDTH, HEIGHT, view, renderer.projection)
+        stage = renderer._stage_at(pose)(WIDTH, HEIGHT, view, renderer.projection)
         mask = ball_mask(stage)
         assert not (mask & ~sphere_mask(camera, ball)).any(), (k, ball)
-        before = renderer.counts.copy()
-        seen, _ = renderer.observe(view, ball, pose)
-        reason, = (renderer.counts - before).keys()
-        if reason in ("out of sight", "empty window"):
-            skipped += 1
-            assert not mask.any(), (k, reason, ball)
-            scene = renderer.frame(view)
-            assert not ball_mask(scene).any() and seen == segment_ball(scene), (k, reason)
-    counts = renderer.counts
-    assert counts["out of sight"] > 500 and skipped == counts["out of sight"] + \
-        counts["empty window"], counts
-    # windows predicted (the guard sends some of them to the whole frame: "outline")
-    assert counts["window"] + counts["outline"] > 500 and counts["window (cut)"] > 100, counts
+        if camera.ball_window(ball, renderer.MARGIN) is None \
+                and camera.ball_out_of_sight(ball, renderer.MARGIN):
+            assert not mask.any() and not ball_mask(renderer.frame(view)).any(), (k, ball)
+            unseen += 1
+    assert unseen > 500, unseen

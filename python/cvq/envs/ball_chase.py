@@ -89,11 +89,10 @@ class BallChaseEnv(gym.Env):
     With `camera="render"` (default) every frame is rendered by pybullet's TinyRenderer and
     segmented by colour; for the centroid observation only the window of the frame that can
     hold the ball is rendered (from the camera model's prediction, with the full frame
-    whenever the window cannot be trusted, float32 rounding near the ball's outline included),
-    which gives the full frame's centroid, area and visibility bit for bit at a fraction of its
-    cost (see `cvq.envs.rendering`). With
-    `camera="analytic"` the centroid comes from the same camera model by projecting the ball
-    (the closed-form ellipse of a sphere's image, pixel sampling where it crosses the
+    whenever the model predicts no window), which stays within a small fraction of a pixel of
+    the full frame's centroid and area at a fraction of its cost (see `cvq.envs.rendering`).
+    With `camera="analytic"` the centroid comes from the same camera model by projecting the
+    ball (the closed-form ellipse of a sphere's image, pixel sampling where it crosses the
     border); no rendering at all. Where the ball is fully in view the two agree within 1 px.
     An image observation is always a whole rendered frame.
 
@@ -234,9 +233,9 @@ class BallChaseEnv(gym.Env):
         self.task.rest(self.robot)
 
         self._renderer = RenderedCamera(self.sim, cam, self.task.BALL_ASSET)
-        # the centroid observation renders only the window that can hold the ball (the same
-        # numbers bit for bit); False renders every frame whole (a check, and the benchmark's
-        # baseline). Images and the GUI always get whole frames.
+        # the centroid observation renders only the window that can hold the ball; False
+        # renders every frame whole (the tests' and the benchmark's reference). Images and the
+        # GUI always get whole frames.
         self._windowed = render_mode != "human"
         self._last_centroid = (0.0, 0.0)
         # RGBA camera image of the current frame, as pybullet returned it: the RGB copy is

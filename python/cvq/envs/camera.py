@@ -182,15 +182,6 @@ class CameraModel:
         frame can tell (an image that is not an ellipse, a ball beyond the far plane)."""
         return self.core.ball_out_of_sight(ball_robot, margin)
 
-    def outline_clearance(self, view: Sequence[float], ball_pose: tuple[Sequence[float], Sequence[float]],
-                          within: float) -> float | None:
-        """How surely the renderer decides every pixel of the ball in a whole frame seen
-        through ``view`` with the ball at ``ball_pose`` (world position and quaternion, as
-        pybullet reports them): the least margin, in pixels, between a pixel's sample point and
-        the mesh edges that decide it, capped at ``within``; None when the model cannot tell.
-        See ``cvq._core.Camera.outline_clearance``."""
-        return self.core.outline_clearance(view, ball_pose[0], ball_pose[1], within)
-
     # ---------------------------------------------------------------- pybullet
     def view_matrix(self, base_position: _Vec3, base_orientation: Sequence[float],
                     base_height: float = 0.0) -> list[float]:
