@@ -158,6 +158,43 @@ pub fn check_count(arg: &str, v: i64) -> Result<usize> {
         .map_err(|_| CoreError::new(arg, format!("must be a whole number >= 0, got {}", v)))
 }
 
+/// A number `v` that must be finite and strictly between `lo` and `hi`; `what` says so.
+pub fn check_between(arg: &str, v: f64, lo: f64, hi: f64, what: &str) -> Result<()> {
+    if v.is_finite() && v > lo && v < hi {
+        Ok(())
+    } else {
+        Err(CoreError::new(arg, format!("{}, got {}", what, v)))
+    }
+}
+
+/// One finite number.
+pub fn check_finite_number(arg: &str, v: f64) -> Result<()> {
+    check_between(arg, v, f64::NEG_INFINITY, f64::INFINITY, "must be finite")
+}
+
+/// An image side of 1 to `max` pixels.
+pub fn check_side(arg: &str, v: i64, max: i64) -> Result<usize> {
+    if (1..=max).contains(&v) {
+        Ok(v as usize)
+    } else {
+        Err(CoreError::new(
+            arg,
+            format!("must be between 1 and {} pixels, got {}", max, v),
+        ))
+    }
+}
+
+/// `margin`, pixels added around a ball's image: in [0, 1e6).
+pub fn check_margin(margin: f64) -> Result<()> {
+    if !(0.0..1e6).contains(&margin) {
+        return Err(CoreError::new(
+            "margin",
+            format!("must be a number of pixels in [0, 1e6), got {}", margin),
+        ));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -866,7 +866,7 @@ class UpdateTiming:
         """
 
 # ---------------------------------------------------------------------------------------------
-# The robot's camera (paper section 4.1): src/camera.rs on nalgebra, wrapped by cvq.envs.camera.
+# The robot's camera (paper section 4.1): src/vision/ on nalgebra, wrapped by cvq.envs.camera.
 # ---------------------------------------------------------------------------------------------
 
 _BallTuple: TypeAlias = tuple[tuple[float, float], float, bool, bool]
@@ -1088,44 +1088,6 @@ class Camera:
 
         Raises:
             cvq.ArgumentError: ``margin`` out of range.
-        """
-
-    def outline_clearance(self, view: Sequence[float], ball_position: _Vec3,
-                          ball_orientation: tuple[float, float, float, float], within: float,
-                          pixel_centres: bool = True) -> float | None:
-        """How surely pybullet's TinyRenderer decides every pixel of the ball in a whole frame:
-        the smallest margin, in pixels, between a pixel's sample point and the edges that
-        decide it, capped at ``within``.
-
-        The mesh pybullet draws for the sphere (the convex hull of 42 points on it, 80
-        triangles) is projected in float64 through ``view`` and :meth:`projection_matrix`; the
-        renderer samples pixel (row i, column j) at the screen point (j, height - 1 - i) and
-        computes in float32. A pixel whose sample point lies farther than the renderer's
-        rounding (about 1e-4 px) outside the outline, or inside one triangle, is filled the same
-        way through any projection of the same scene: with a clearance above that, a window
-        gives the whole frame's ball pixels bit for bit. The clearance is net of what the
-        rounding of Bullet's table of directions (within 1e-5 rad of the exact icosphere's
-        used here) may move the outline at the ball's distance.
-
-        Args:
-            view: the view matrix, column-major, 16 floats (:meth:`view_matrix`).
-            ball_position: the ball's centre in the world, m (pybullet's base position).
-            ball_orientation: its quaternion ``(x, y, z, w)``, as pybullet reports it.
-            within: the cap, in pixels, in (0, 1]: only sample points within it of an edge
-                are visited.
-            pixel_centres: as in :meth:`projection_matrix`.
-
-        Returns:
-            The clearance, ``<= within`` (negative when a sample point may lie on the wrong
-            side); None when the model cannot tell: a vertex of the mesh near or beyond a
-            clipping plane (the renderer decides those fragments by depth). Beyond 5 m of
-            scene (the camera's and the ball's distances from the origin, summed; where the
-            renderer's rounding was measured) the clearance is also reduced by a float32
-            epsilon per metre of the excess, magnified to the screen.
-
-        Raises:
-            ValueError: ``within`` out of range, ``view`` not 16 finite numbers,
-            ``ball_position`` not finite, ``ball_orientation`` zero or not finite.
         """
 
     def window_projection(self, window: tuple[int, int, int, int],

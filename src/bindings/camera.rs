@@ -1,5 +1,5 @@
 //! `cvq._core.Camera`, `segment_ball` and the frame helpers: conversions of arrays and errors
-//! only, the geometry lives in `crate::camera`. The docstrings come from `python/cvq/_core.pyi`.
+//! only, the geometry lives in `crate::vision`. The docstrings come from `python/cvq/_core.pyi`.
 
 use nalgebra::{Matrix3, Point2, Point3, Vector2};
 use numpy::ndarray::Array2;
@@ -11,9 +11,8 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 
 use super::{rows_out, Floats};
-use crate::camera::{self, BallImage, Camera, CameraParams, PixelBox, Window};
 use crate::input::{shape_str, ArrayRef, Layout};
-use crate::outline;
+use crate::vision::{self, BallImage, Camera, CameraParams, PixelBox, Window};
 
 /// What Python's `cvq.camera.BallImage` is built from: (centroid, area, visible, fully_in_view).
 type BallTuple = ((f64, f64), f64, bool, bool);
@@ -258,26 +257,6 @@ impl PyCamera {
             .ball_out_of_sight(&Point3::from(ball_robot), margin)?)
     }
 
-    #[doc = pydoc!("Camera.outline_clearance")]
-    #[pyo3(signature = (view, ball_position, ball_orientation, within, pixel_centres = true))]
-    fn outline_clearance(
-        &self,
-        view: [f64; 16],
-        ball_position: [f64; 3],
-        ball_orientation: [f64; 4],
-        within: f64,
-        pixel_centres: bool,
-    ) -> PyResult<Option<f64>> {
-        Ok(outline::ball_clearance(
-            &self.inner,
-            &view,
-            &Point3::from(ball_position),
-            ball_orientation,
-            within,
-            pixel_centres,
-        )?)
-    }
-
     #[doc = pydoc!("Camera.window_projection")]
     #[pyo3(signature = (window, pixel_centres = true))]
     fn window_projection(&self, window: [i64; 4], pixel_centres: bool) -> PyResult<Vec<f64>> {
@@ -333,7 +312,7 @@ fn image_arg<'py>(rgb: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray3<u8>>>
 #[pyfunction]
 fn segment_ball(rgb: &Bound<'_, PyAny>) -> PyResult<BallTuple> {
     let image = image_arg(rgb)?.readonly();
-    Ok(ball_tuple(camera::segment_ball(image.as_array())?))
+    Ok(ball_tuple(vision::segment_ball(image.as_array())?))
 }
 
 #[doc = pydoc!("segment_window")]
@@ -349,7 +328,7 @@ fn segment_window(
     let [fw, fh] = frame;
     let frame = Window::from_corner(0, 0, fw, fh)?;
     let (ball, edge) =
-        camera::segment_window(image.as_array(), &window, frame.width, frame.height)?;
+        vision::segment_window(image.as_array(), &window, frame.width, frame.height)?;
     Ok((ball_tuple(ball), edge))
 }
 
@@ -362,7 +341,7 @@ fn ball_in_robot_frame(
     ball_position: [f64; 3],
     base_height: f64,
 ) -> (f64, f64, f64) {
-    let p = camera::ball_in_robot_frame(
+    let p = vision::ball_in_robot_frame(
         &Point3::from(base_position),
         &rotation(base_rotation),
         &Point3::from(ball_position),
@@ -374,14 +353,14 @@ fn ball_in_robot_frame(
 #[doc = pydoc!("planar_to_world")]
 #[pyfunction]
 fn planar_to_world(heading: f64, v: [f64; 2]) -> (f64, f64) {
-    let w = camera::planar_to_world(heading, &Vector2::from(v));
+    let w = vision::planar_to_world(heading, &Vector2::from(v));
     (w.x, w.y)
 }
 
 #[doc = pydoc!("ground_point")]
 #[pyfunction]
 fn ground_point(origin: [f64; 2], heading: f64, distance: f64, bearing_deg: f64) -> (f64, f64) {
-    let g = camera::ground_point(&Point2::from(origin), heading, distance, bearing_deg);
+    let g = vision::ground_point(&Point2::from(origin), heading, distance, bearing_deg);
     (g.x, g.y)
 }
 
