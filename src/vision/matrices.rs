@@ -96,7 +96,7 @@ pub fn ball_in_robot_frame(
     ball_position: &Point3<f64>,
     base_height: f64,
 ) -> Point3<f64> {
-    // R^T (ball - base), then up by the base height: the order of the Python code it replaces
+    // R^T (ball - base), then up by the base height: a fixed order (see the module docs)
     world_from(base_position, base_rotation).inverse_transform_point(ball_position)
         + Vector3::new(0.0, 0.0, base_height)
 }
