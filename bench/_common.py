@@ -6,6 +6,8 @@
 * :func:`write_result`: one JSON record per evaluated cell, written atomically, with the
   machine's load and the versions of the libraries involved.
 * :func:`cell` and :func:`load_results`: the report's number formatting and its input.
+* :func:`write_bench_json`: every record in one file with its provenance (``--json PATH``),
+  the input of ``python -m cvq.paper.results``.
 """
 from __future__ import annotations
 
@@ -14,7 +16,9 @@ import importlib
 import json
 import os
 import platform
+import shlex
 import socket
+import sys
 import time
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence, Union
@@ -23,6 +27,7 @@ import gymnasium as gym
 import numpy as np
 
 import cvq
+from cvq.persist import write_atomic
 
 #: the evaluation episodes of every gymnasium task: 20 greedy episodes on these reset seeds
 EVAL_EPISODE_SEEDS = tuple(range(10_000, 10_020))
@@ -109,6 +114,17 @@ def write_result(path: Path, record: Dict[str, Any]) -> None:
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(record, indent=1))
     os.replace(tmp, path)
+
+
+def write_bench_json(path: Path, bench: str, records: List[Dict[str, Any]]) -> Path:
+    """``records`` (every cell's JSON) in one file, with the command line that ran ``bench``
+    and its provenance (commit, versions, machine: :func:`cvq.paper.provenance.provenance`)."""
+    from cvq.paper.provenance import provenance
+
+    command = shlex.join(["python", bench, *sys.argv[1:]])
+    write_atomic(Path(path), (json.dumps({"format": "cvq-bench", "bench": bench, "provenance": provenance(command),
+                                          "records": records}, indent=1) + "\n").encode())
+    return Path(path)
 
 
 def load_results(folder: Path) -> List[Dict[str, Any]]:

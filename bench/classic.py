@@ -1,4 +1,4 @@
-"""cvq on the classic-control suite, beside tile coding, DQN/SAC and offline deep RL (issue 17).
+"""cvq on the classic-control suite, beside tile coding, DQN/SAC and offline deep RL.
 
     python3 -m venv --system-site-packages /work/venvs/classic
     /work/venvs/classic/bin/pip install -e '.[classic]'   # SB3, d3rlpy, mushroom-rl (torch)
@@ -26,7 +26,7 @@ Methods (:data:`METHODS`; ``classic_peers.py`` holds the non-cvq runners):
 * ``cvq_online``: the same agent learning online with ``Agent.learn`` (its default schedule,
   epsilon 1.0 to 0.5). Box tasks only until Discrete lands: the relaxation's uniform random
   actions are rounded by the env but learned as drawn.
-* ``cvq_discrete`` and ``cvq_simplex``: HOOKS for issue 17's core work, run on the same data
+* ``cvq_discrete`` and ``cvq_simplex``: the core's Discrete action sets and simplex grids, run on the same data
   set as ``cvq`` once :func:`has_discrete` / :func:`has_simplex` find them (a Discrete
   action space in ``cvq.Agent``; ``interpolation="simplex"``); until then the report lists the
   cells as skipped with that reason.
@@ -88,7 +88,7 @@ from cvq.agent import Agent
 from cvq.data import Dataset, collect
 from cvq.paper.experiment import Args
 
-from _common import Clock, TimedEnv, eval_episodes, write_result  # noqa: E402
+from _common import Clock, TimedEnv, eval_episodes, load_results, write_bench_json, write_result  # noqa: E402
 
 SEEDS = (0, 1, 2)
 BUDGETS = (25_000, 100_000, 400_000)
@@ -116,7 +116,7 @@ class Task:
     env_id: str
     slug: str
     threshold: float
-    """the return at which the task counts as solved (issue 17's targets)"""
+    """the return at which the task counts as solved (the targets of docs/classic.md)"""
     bounds: Optional[Callable[[gym.Env], Tuple[np.ndarray, np.ndarray]]] = None
     """grid bounds for unbounded observation axes (None: the Box's own)"""
 
@@ -228,8 +228,7 @@ def query_cost(ns: Sequence[int] = range(2, 9), per_axis: int = 4, rounds: int =
     ContinuousQ over ``per_axis`` points per axis, n = 2 ... 8 axes and one 5-point action
     axis, a seeded random table (greedy actions differ between vertices, as after learning);
     multilinear against simplex: the same random batch, the best of ``rounds`` calls of each,
-    the two kinds alternating call by call (issue 17: simplex at n = 6 should be at least 4x
-    cheaper). A call's batch is sized so that the call lasts about ``call_s`` (0.2 ms), well
+    the two kinds alternating call by call (docs/classic.md gives the target ratio at n = 6). A call's batch is sized so that the call lasts about ``call_s`` (0.2 ms), well
     inside a scheduler time slice: on a loaded machine some calls of each kind then run
     unpreempted and the best is the query's own cost. Calls of a fixed 2000 updates (the
     earlier ``update_cost``) outlasted a slice from n = 6 on, so each also timed the other
@@ -281,8 +280,8 @@ def format_query_cost(rows: Sequence[Dict[str, Any]]) -> str:
 
 
 SKIP_REASONS = {
-    "cvq_discrete": (has_discrete, "cvq.Agent does not yet take a Discrete action space (issue 17's core work)"),
-    "cvq_simplex": (has_simplex, 'cvq.Agent does not yet take interpolation="simplex" (issue 17\'s core work)'),
+    "cvq_discrete": (has_discrete, "this cvq.Agent takes no Discrete action space"),
+    "cvq_simplex": (has_simplex, 'this cvq.Agent takes no interpolation="simplex"'),
 }
 
 
@@ -526,6 +525,9 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     ap.add_argument("--budgets", default="", help="replace every tier's frame budgets (e.g. 2000 for a smoke run)")
     ap.add_argument("--no-resume", action="store_true", help="redo cells whose JSON exists")
     ap.add_argument("--report", action="store_true", help="only rebuild the table from the JSON files")
+    ap.add_argument("--json", type=Path, default=None, metavar="PATH",
+                    help="also write every cell's record and its provenance to PATH (the input of "
+                         "python -m cvq.paper.results)")
     ap.add_argument("--update-cost", "--query-cost", action="store_true", dest="query_cost",
                     help="only time queries and updates (eq. 2-3, 5, 6-7, 8, 9), multilinear against simplex, "
                          "n = 2 ... 8 (<out>/query_cost.json); prints us per state and the ratios")
@@ -550,6 +552,8 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     from classic_report import report
 
     print(report(a.out, a.plan))
+    if a.json is not None:
+        print(f"wrote {write_bench_json(a.json, 'bench/classic.py', load_results(a.out / 'runs'))}")
 
 
 if __name__ == "__main__":

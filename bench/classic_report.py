@@ -36,7 +36,7 @@ def format_table(results: List[Dict[str, Any]]) -> str:
 
 def format_targets(results: List[Dict[str, Any]]) -> str:
     """Per task and cvq method: the smallest budget whose mean over seeds reaches the task's
-    threshold, else the best mean reached (issue 17's targets)."""
+    threshold, else the best mean reached (the targets of docs/classic.md)."""
     lines = ["| task | solved at | " + " | ".join(_CVQ_REPORTED) + " |", "|---|---|" + "---|" * len(_CVQ_REPORTED)]
     for task in TASKS.values():
         row = [task.env_id, f"{task.threshold:g}"]

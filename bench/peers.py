@@ -18,7 +18,7 @@ evaluated by the same code, through SB3's ``predict(obs, deterministic=True)`` (
   here: the paper's (9 representative states and 5 representative actions per axis, alpha
   0.2, gamma 0.9, timeout 30, hysteresis 0.01) on every task, and on BallChase the
   reproduction's collection env (ball 0.35-3 m away). A third cvq method joins through
-  :data:`METHODS` (``cvq_refined`` registers itself once ``Agent.refine`` of issue 8 exists).
+  :data:`METHODS`: ``cvq_refined``, the same data fitted by ``Agent.refine`` (a refined state grid).
 
 Tasks and metrics (evaluations fixed before any result was seen):
 
@@ -83,7 +83,8 @@ from cvq.agent import Agent
 from cvq.data import collect
 from cvq.paper.experiment import Args, batch_starts, fps_of, run_policy, run_stats, summarize, widest_bearing
 
-from _common import Clock, TimedEnv, cell, eval_episodes, load_results, sb3_checkpoints, write_result  # noqa: E402
+from _common import (Clock, TimedEnv, cell, eval_episodes, load_results, sb3_checkpoints,  # noqa: E402
+                     write_bench_json, write_result)
 
 BALLCHASE = "cvq/BallChase-v0"
 PENDULUM = "Pendulum-v1"
@@ -205,10 +206,10 @@ METHODS: Dict[str, Any] = {
     "sac_zoo": Sb3Method("SAC", dict(learning_rate=1e-3), tasks=(PENDULUM,),
                          source=_ZOO.format("sac", "c94924e5")),
 }
-if hasattr(Agent, "refine"):  # issue 8's refined variant, on the same data set as "cvq"
+if hasattr(Agent, "refine"):  # the refined state grid, on the same data set as "cvq"
     METHODS["cvq_refined"] = CvqMethod(
         "cvq", train=lambda agent, data: getattr(agent, "refine")(data),
-        source="the paper's settings, then Agent.refine's defaults (issue 8)")
+        source="the paper's settings, then Agent.refine's defaults")
 
 #: The plans: tiers run in this order (most valuable first, so that an interrupted bench has
 #: the key comparisons), each (method, tasks or None for all, largest budget, seeds or None).
@@ -502,6 +503,9 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     ap.add_argument("--no-resume", action="store_true", help="redo runs whose JSON exists")
     ap.add_argument("--report", action="store_true", help="only rebuild the table and figure")
     ap.add_argument("--figure", type=Path, default=None, help="also write the figure here (e.g. docs/peers.png)")
+    ap.add_argument("--json", type=Path, default=None, metavar="PATH",
+                    help="also write every record and its provenance to PATH (the input of "
+                         "python -m cvq.paper.results)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     if not a.report:
@@ -515,6 +519,8 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
                          sorted(int(c) for c in a.checkpoints.split(",")))
         run_all(out, runs, resume=not a.no_resume)
     print(report(out, a.figure))
+    if a.json is not None:
+        print(f"wrote {write_bench_json(a.json, 'bench/peers.py', load_results(out / 'runs'))}")
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ from cvq.paper.experiment import METHODS
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ["fig5_centroids.png", "fig6_actions.png", "fig7_step_response.png",
-           "fig8_motor_commands.png", "fig9_chase.png", "refined_grid.png"]
+           "fig8_motor_commands.png", "fig9_chase.png"]
 METHOD_KEYS = {"success_rate", "time_to_goal_s", "final_error_px", "jerk", "ball_lost_rate", "settling_rate", "sweeps"}
 
 
@@ -62,7 +62,7 @@ def test_quick_run_learns(quick_run):
     """Fails if learning breaks (quick settings, seed 0, the default seed): the paper's claim,
     cvq against tabular on the same data, and issue 8's jerk target for cvq_refined."""
     m = json.loads((quick_run[0] / "metrics.json").read_text())
-    cvq_, tab, ref = m["cvq"], m["tabular"], m["cvq_refined"]
+    cvq_, tab, ref = m["cvq"], m["tabular"], m["cvq_annealed"]
     assert cvq_["ball_lost_rate"] < tab["ball_lost_rate"], (cvq_, tab)
     assert cvq_["jerk"] <= tab["jerk"] / 10, (cvq_["jerk"], tab["jerk"])
     assert ref["jerk"] <= tab["jerk"] / 10 and ref["ball_lost_rate"] < tab["ball_lost_rate"], (ref, tab)
@@ -77,7 +77,7 @@ def test_quick_run_learns(quick_run):
 def test_quick_run_refined_settles_on_the_goal(quick_run):
     """Issue 15's per-seed targets on the quick seed-0 run: success >= 90 %, final error <= 8 px,
     ball lost <= 1 %, and settling (reach the goal, then stay within its tolerance) >= 95 %."""
-    ref = json.loads((quick_run[0] / "metrics.json").read_text())["cvq_refined"]
+    ref = json.loads((quick_run[0] / "metrics.json").read_text())["cvq_annealed"]
     assert ref["success_rate"] >= 0.9 and ref["settling_rate"] >= 0.95, ref
     assert ref["final_error_px"] <= 8.0 and ref["ball_lost_rate"] <= 0.01, ref
 

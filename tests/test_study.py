@@ -161,14 +161,14 @@ def test_mean_interval():
 def _fake_metrics(x):
     method = {"success_rate": x, "final_error_px": 10 * x if x > 0 else None, "jerk": x / 100,
               "ball_lost_rate": 1 - x, "time_to_goal_s": None, "sweeps": 3}
-    return {"cvq": method, "tabular": dict(method, success_rate=x / 2), "cvq_refined": dict(method),
+    return {"cvq": method, "tabular": dict(method, success_rate=x / 2), "cvq_annealed": dict(method),
             "dataset": {"size": 5}, "config": {"seed": 0}, "runtime_s": {"total_s": 1.0}}
 
 
 def test_aggregate_every_method_the_metrics_hold():
     runs = [{"metrics": _fake_metrics(x)} for x in (0.0, 0.5, 1.0)]
     agg = aggregate_runs(runs)
-    assert list(agg) == ["cvq", "tabular", "cvq_refined"]
+    assert list(agg) == ["cvq", "tabular", "cvq_annealed"]
     assert set(agg["cvq"]) == set(STUDY_METRICS)
     assert agg["tabular"]["success_rate"]["mean"] == pytest.approx(0.25)
     assert agg["cvq"]["final_error_px"]["n"] == 2 and agg["cvq"]["final_error_px"]["values"] == [None, 5.0, 10.0]
@@ -336,7 +336,7 @@ def test_failed_runs_are_reported_and_the_others_go_on(tmp_path):
     assert not (tmp_path / "runs" / "collect_frames=1" / "seed-0.json").exists()
     figs = sorted(f.name for f in (tmp_path / "runs" / "collect_frames=3000" / "seed-0").iterdir())
     assert figs == ["fig5_centroids.png", "fig6_actions.png", "fig7_step_response.png",
-                    "fig8_motor_commands.png", "fig9_chase.png", "refined_grid.png"]
+                    "fig8_motor_commands.png", "fig9_chase.png"]
     assert "1 failed" in p.stdout and str(tmp_path.resolve() / "study.json") in p.stdout
 
 

@@ -418,7 +418,7 @@ class Agent(SB3Protocol):
         except (KeyError, TypeError) as e:
             raise ValueError(f"settings: damaged ({e!r})") from None
         self.history = settings.get("history", {})
-        if "np_random" in settings:  # files of cvq 0.1 kept no generator state
+        if "np_random" in settings:  # format-1 files keep no generator state
             self.np_random.bit_generator.state = settings["np_random"]
         return self
 

@@ -77,7 +77,7 @@ def anneal(learner: Any, data: Any, *, halvings: int = 3, every: int = 10, tail:
     greedy action of eq. (6) is the noise's. Halving alpha lets each entry settle on the mean of
     its targets (the step sizes of Robbins and Monro: their sum grows without bound, their
     squares' does not, in the limit of many halvings). Run it after :func:`fit_until_stable`.
-    The defaults are those tuned for the ball chase (docs/refinement.md, round 3).
+    The defaults are those tuned for the ball chase (docs/research/annealing.md).
 
     Sweeps are those of :func:`fit_until_stable` with ``until_stable`` False, in the recorded
     order, or with ``shuffle`` in permutations seeded by ``shuffle + k`` for the k-th sweep of

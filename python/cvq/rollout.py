@@ -31,7 +31,7 @@ class Step(NamedTuple):
     rewards: np.ndarray  #: (B,)
     terminated: np.ndarray  #: (B,) bool
     truncated: np.ndarray  #: (B,) bool
-    real: np.ndarray  #: (B,) bool: a real frame (not the reset-only step of NEXT_STEP autoreset)
+    acted: np.ndarray  #: (B,) bool: the sub-env acted (False: the reset-only step of NEXT_STEP autoreset)
     infos: Any  #: the env's info: ``[info]`` for a plain env, the vector env's dict
     closed: List[Tuple[int, Experience, Optional[str]]]  #: (sub-env, experience, why it closed)
 
@@ -96,8 +96,8 @@ class VectorEnvLoop:
         start = _as_rows(obs, self.num_envs)
         final = start.copy()
         term, trunc = np.asarray(term, dtype=bool), np.asarray(trunc, dtype=bool)
-        real = ~self._pending
-        done = (term | trunc) & real
+        acted = ~self._pending
+        done = (term | trunc) & acted
         if self.mode == self._modes.NEXT_STEP:
             self._pending = done.copy()
         elif self.mode == self._modes.SAME_STEP:
@@ -105,7 +105,7 @@ class VectorEnvLoop:
                 final[i] = np.asarray(info["final_obs"][i], dtype=np.float64).reshape(-1)
         elif done.any():  # DISABLED: reset the finished sub-envs ourselves
             start = _as_rows(self.env.reset(options={"reset_mask": done})[0], self.num_envs)
-        return final, start, np.asarray(r, dtype=np.float64), term, trunc, real, info
+        return final, start, np.asarray(r, dtype=np.float64), term, trunc, acted, info
 
 
 def env_loop(env: Any, where: str = "learn"):
@@ -148,7 +148,7 @@ def rollout(loop: Any, obs: np.ndarray, choose: Callable[[np.ndarray], np.ndarra
 
     ``choose(obs_rows) -> actions`` gives the actions of the sub-envs that need a new one (all
     of them on every step without ``segmenters``). With ``segmenters`` (one per sub-env) a
-    sub-env holds its action until its next update time, each real frame goes to its segmenter,
+    sub-env holds its action until its next update time, each frame it acted on goes to its segmenter,
     and an episode end drops its open interval. ``env_action`` turns the chosen actions into the
     env's (e.g. its dtype); the segmenters keep the chosen ones. Each step is computed when the
     caller asks for it, so whatever the caller does between two steps (push the ball, change
@@ -156,22 +156,22 @@ def rollout(loop: Any, obs: np.ndarray, choose: Callable[[np.ndarray], np.ndarra
     """
     while True:
         actions = _actions(segmenters, obs, choose)
-        final, start, rewards, terms, truncs, real, infos = loop.step(
+        final, start, rewards, terms, truncs, acted, infos = loop.step(
             actions if env_action is None else env_action(actions))
         closed: List[Tuple[int, Experience, Optional[str]]] = []
         if segmenters is not None:
             # Python floats and bools of the few sub-envs (the values the segmenters would
             # convert them to) instead of indexing numpy arrays per element
-            for i, (seg, is_real, r, term, trunc) in enumerate(zip(
-                    segmenters, real.tolist(), rewards.tolist(), terms.tolist(), truncs.tolist())):
-                if not is_real:
+            for i, (seg, stepped, r, term, trunc) in enumerate(zip(
+                    segmenters, acted.tolist(), rewards.tolist(), terms.tolist(), truncs.tolist())):
+                if not stepped:
                     continue
                 exp = seg.step(obs[i], actions[i], r, final[i], term, trunc)
                 if exp is not None:
                     closed.append((i, exp, seg.last_reason))
                 if term or trunc:
                     seg.reset()
-        yield Step(obs, actions, final, start, rewards, terms, truncs, real, infos, closed)
+        yield Step(obs, actions, final, start, rewards, terms, truncs, acted, infos, closed)
         obs = start
 
 

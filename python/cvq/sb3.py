@@ -209,11 +209,11 @@ class _LearnRun:
                 for _, exp, _ in step.closed:
                     agent.learner.update(*exp)  # eq. (9) / (1)
                     self.updates += 1
-                n_real = int(step.real.sum())
-                done += n_real
-                agent.num_timesteps += n_real
+                n_acted = int(step.acted.sum())
+                done += n_acted
+                agent.num_timesteps += n_acted
                 if bar is not None:
-                    bar.update(n_real)
+                    bar.update(n_acted)
                 if not self.callback.step(self.locals_(step)):
                     break
         finally:
@@ -228,7 +228,7 @@ class _LearnRun:
         if step is not None:
             actions = self.agent._as_env_action(step.actions) if self.agent.discrete else step.actions
             out.update(actions=actions, rewards=step.rewards, infos=step.infos,
-                       dones=(step.terminated | step.truncated) & step.real)
+                       dones=(step.terminated | step.truncated) & step.acted)
         out.update({"self": self.agent, "num_timesteps": self.agent.num_timesteps,
                     "exploration_rate": self.agent.exploration_rate,
                     "new_obs": None if step is None else step.next_obs})

@@ -22,7 +22,7 @@ from cvq.envs import CAMERA_MODES, GOAL, OBSERVATION_MODES
 from cvq.envs.rendering import Pose, RenderedCamera
 from cvq.envs.robot import DiffDriveRobot
 from cvq.envs.sim import Sim
-from cvq.envs.task import BallChaseTask, real
+from cvq.envs.task import BallChaseTask, finite_float
 
 __all__ = ["BallChaseEnv", "BallChaseTask", "DiffDriveRobot"]
 
@@ -283,7 +283,7 @@ class BallChaseEnv(gym.Env):
         if distance is not None:
             distance = self.task.check_distance("options['ball_distance']", distance)
         if bearing is not None:
-            bearing = real("options['ball_bearing']", bearing)
+            bearing = finite_float("options['ball_bearing']", bearing)
         self.task.check_start(distance, bearing)
         distance, bearing = self.task.sample_start(self.np_random, distance, bearing)
         self.sim.restore()
@@ -374,7 +374,7 @@ class BallChaseEnv(gym.Env):
         """Put the ball at rest ``distance`` m from the robot's centre, ``bearing`` degrees
         to its left (negative: right)."""
         distance = self.task.check_distance("distance", distance)
-        bearing = real("bearing", bearing)
+        bearing = finite_float("bearing", bearing)
         self.sim.require()
         self.task.place_ball(self.robot, distance, bearing)
         self._image = None

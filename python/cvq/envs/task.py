@@ -13,10 +13,10 @@ from cvq.envs.camera import (BallImage, CameraModel, ball_in_robot_frame, ground
 from cvq.envs.robot import DiffDriveRobot
 from cvq.envs.sim import Sim
 
-__all__ = ["BallChaseTask", "real"]
+__all__ = ["BallChaseTask", "finite_float"]
 
 
-def real(name: str, value: Any) -> float:
+def finite_float(name: str, value: Any) -> float:
     """``value`` as a finite float, or a TypeError / ValueError that names ``name``."""
     if isinstance(value, (str, bytes, bool, np.bool_, complex, np.complexfloating)):
         raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}")
@@ -43,10 +43,10 @@ class BallChaseTask:
                  lost_penalty: float = 0.0,
                  start_distance_range: tuple[float, float] = (0.8, 3.0),
                  start_bearing_range: float = 35.0, terminate_on_goal: bool = True) -> None:
-        tol = real("goal_tolerance", goal_tolerance)
+        tol = finite_float("goal_tolerance", goal_tolerance)
         if not tol > 0:
             raise ValueError(f"goal_tolerance must be positive, got {tol}")
-        penalty = real("lost_penalty", lost_penalty)
+        penalty = finite_float("lost_penalty", lost_penalty)
         if isinstance(start_distance_range, (str, bytes)) or not hasattr(start_distance_range,
                                                                         "__len__"):
             raise TypeError(f"start_distance_range must be a pair (low, high) of distances in "
@@ -54,14 +54,14 @@ class BallChaseTask:
         if len(start_distance_range) != 2:
             raise ValueError(f"start_distance_range must be a pair (low, high), got "
                              f"{len(start_distance_range)} values")
-        lo = real("start_distance_range[0]", start_distance_range[0])
-        hi = real("start_distance_range[1]", start_distance_range[1])
+        lo = finite_float("start_distance_range[0]", start_distance_range[0])
+        hi = finite_float("start_distance_range[1]", start_distance_range[1])
         if not self.MIN_BALL_DISTANCE <= lo <= hi <= camera.far:
             raise ValueError(f"start_distance_range must satisfy {self.MIN_BALL_DISTANCE} <= "
                              f"low <= high <= {camera.far} (metres; closer the ball overlaps "
                              f"the robot, farther it is beyond the camera's far plane), "
                              f"got ({lo}, {hi})")
-        bearing_range = real("start_bearing_range", start_bearing_range)
+        bearing_range = finite_float("start_bearing_range", start_bearing_range)
         if not 0.0 <= bearing_range <= 180.0:
             raise ValueError(f"start_bearing_range must be in [0, 180] degrees, got "
                              f"{bearing_range}")
@@ -93,7 +93,7 @@ class BallChaseTask:
     def check_distance(self, name: str, distance: Any) -> float:
         """``distance`` as a float in [MIN_BALL_DISTANCE, the camera's far plane], or an error
         naming ``name``."""
-        d = real(name, distance)
+        d = finite_float(name, distance)
         if not self.MIN_BALL_DISTANCE <= d <= self.camera.far:
             raise ValueError(f"{name} must be in [{self.MIN_BALL_DISTANCE}, {self.camera.far}] m "
                              f"(closer the ball overlaps the robot's body, farther it is beyond "

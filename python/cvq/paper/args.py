@@ -45,29 +45,27 @@ class Args:
     collect_distance: Tuple[float, float] = (0.35, 3.0)
     """collection episodes start with the ball at a distance uniform in this range (m; the env's
     start_distance_range, bearing uniform over the env's default +-35 deg). The env's default lower
-    bound, 0.8 m, leaves the image below y ~ 80 px, including the goal (ball at 0.5 m), nearly
-    unexplored by random actions"""
+    bound leaves the lower part of the image, the goal included, nearly unexplored by random
+    actions"""
     collect_goal: CollectGoal = "continue"
     """what the goal does during *collection* only: "terminal" (the goal frame ends the episode, as
     the env's gymnasium episode does; no experience starts at the goal) or "continue" (the env's
     terminate_on_goal=False: the goal frame pays 1 as before and the experience bootstraps, the
     episode goes on with random actions; only losing the ball or the time limit restart it, as with
-    a real robot exploring through the goal). Evaluation is the same either way. Default "continue"
-    since issue 15 (with ``explore`` and ``collect_goal_starts``: frozen on seeds 100-111); the
-    paper's reading is "terminal" with "uniform" exploration and no goal starts"""
+    a real robot exploring through the goal). Evaluation is the same either way. The paper's
+    reading is "terminal" with "uniform" exploration and no goal starts (docs/reproduction.md)"""
     explore: Explore = "representative"
     """how collection draws each interval's random action (paper: "action selection during the
     learning was random"): "uniform" (uniform over the continuous torque box [-1, 1]^2),
     "representative" (uniform among the action_num representative actions, the Q-learner's action
     set A, so the exact zero torque (0, 0) is drawn 1/25 of the time with 5 x 5) or "mixture" (one
     or the other with probability 1/2 per interval). Held until the next update time either way;
-    all learners get the same data set; evaluation is unchanged. Default "representative" since
-    issue 15 (the paper's reading: "uniform")"""
+    all learners get the same data set; evaluation is unchanged. The paper's reading is uniform."""
     collect_goal_starts: float = 0.2
     """share of the collection episodes that start with the ball near the goal, the robot at rest
     (``cvq.paper.goal_starts``; the env's own random start keeps the ball away from the goal), so
     that exploration experiences holding still there; the rest start as ``collect_distance`` says.
-    Default 0.2 since issue 15 (the paper's reading: 0)"""
+    The paper's reading: 0"""
     state_num: Tuple[int, int] = (9, 9)
     """representative states per image axis (paper: 9 x 9)"""
     action_num: Tuple[int, int] = (5, 5)
@@ -87,21 +85,19 @@ class Args:
     shuffle: bool = False
     """offline replay: shuffle each sweep (seeded) instead of the recorded order"""
     refine_rounds: int = 0
-    """cvq_refined: rounds of measure, refine, refit. 0 since issue 15 (frozen on seeds 100-111): on
-    the goal-start data every refinement tried lowered the success (docs/refinement.md), so
-    cvq_refined is the paper's learner on that data; issue 8's setting was ``refinement.ROUNDS`` = 2"""
+    """cvq_annealed: rounds of measure, refine, refit of its state grid before the annealing
+    (``Agent.refine``); 0: the paper's grid (why: docs/research/refinement.md)"""
     refine_threshold: float = refinement.THRESHOLD
-    """cvq_refined: greedy-action distance (in [0, 1]) that makes an edge discontinuous"""
+    """cvq_annealed: greedy-action distance (in [0, 1]) that makes an edge discontinuous"""
     refine_min_experiences: int = refinement.MIN_EXPERIENCES
-    """cvq_refined: the least start states a refined cell must hold"""
+    """cvq_annealed: the least start states a refined cell must hold"""
     anneal_halvings: Optional[int] = 3
-    """cvq_refined: after the fit, replay on with alpha halved this many times (``Agent.anneal``);
-    None: no annealing. 3 since issue 15's round 3 (frozen on seeds 100-119, docs/refinement.md):
-    every 10 sweeps, then 20 at alpha / 8"""
+    """cvq_annealed: after the fit, replay on with alpha halved this many times (``Agent.anneal``),
+    every ``anneal_every`` sweeps, then ``anneal_tail`` sweeps at the last alpha; None: no annealing"""
     anneal_every: int = 10
-    """cvq_refined: sweeps at each alpha of the annealing"""
+    """cvq_annealed: sweeps at each alpha of the annealing"""
     anneal_tail: int = 20
-    """cvq_refined: sweeps at the annealing's last alpha"""
+    """cvq_annealed: sweeps at the annealing's last alpha"""
     goal_tolerance: Optional[float] = None
     """goal tolerance (px) of the env; None keeps the env's default"""
     eval_frames: Optional[int] = None
@@ -133,7 +129,8 @@ class Args:
 
     @classmethod
     def quick(cls, **kw) -> "Args":
-        """Small settings for tests and the notebook (`cvq reproduce --quick`: about 55 s on 2 cores)."""
+        """Small settings for tests and the notebook (``cvq reproduce --quick``): fewer frames of
+        collection, the analytic camera for the batch."""
         base: Dict[str, Any] = dict(collect_frames=120_000, batch_starts=50, batch_camera="analytic")
         base.update(kw)
         return cls(**base)

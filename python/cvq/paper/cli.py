@@ -51,9 +51,6 @@ def build_parser() -> argparse.ArgumentParser:
 _LOCAL_RAY = "<local>"
 
 
-#: how long ``cvq reproduce --quick`` takes (measured; also in Args.quick, the README and docs)
-QUICK_TIME = "about 55 s on 2 cores"
-
 
 def _add_study(sub) -> argparse.ArgumentParser:
     from cvq.paper.study.settings import settings_help
@@ -160,7 +157,7 @@ def _build() -> "tuple[argparse.ArgumentParser, argparse.ArgumentParser]":
                    help="output folder, created if missing (default: runs/reproduce)")
     r.add_argument("--seed", type=_seed, default=0, metavar="N", help="seed of everything (default: 0)")
     r.add_argument("--quick", action="store_true",
-                   help=f"small settings ({QUICK_TIME}): fewer frames, analytic camera for the batch")
+                   help="small settings: fewer frames of collection, the analytic camera for the batch")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="a setting, e.g. alpha=0.1, state_num=11,11, collect_goal=continue or "
                         "explore=representative (repeatable; on top of --quick)")

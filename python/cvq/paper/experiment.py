@@ -5,22 +5,24 @@
    limit (``collect_goal="continue"``: on ball lost / time limit only, the goal being a
    rewarding state the exploration passes through). Collection uses ``camera="analytic"`` by
    default: the same camera model as the rendered pipeline, projected instead of rendered and
-   segmented (agreement within 1 px where the ball is fully in view, see the env), about two
-   orders of magnitude faster.
+   segmented, and faster (their agreement and speeds: docs/environment.md).
 2. :func:`train_agents`: :class:`cvq.ContinuousQ` and :class:`cvq.TabularQ` on that same data
    set (the paper: "we prepared the same data of experiences, and give them to the both
    methods"): by default a 9 x 9 state grid over the 256 x 220 image, 5 x 5 action grid over [-1, 1]^2,
    alpha 0.2, gamma 0.9, replayed offline (in the recorded order) until the greedy policy
    snapshot ``greedy_indices()`` has not changed for ``patience`` sweeps. A third method,
-   ``cvq_refined``, is the authors' follow-up enhancement (Takeda et al. 2000, 2001), not the
-   1999 paper's: the same learner on the same data, its state grid refined where the greedy
-   action is discontinuous (:meth:`cvq.Agent.refine`, :mod:`cvq.refinement`).
+   ``cvq_annealed``, is an enhancement beyond the 1999 paper: the same learner on the same
+   data, its replay continued with a decreasing step size (:meth:`cvq.Agent.anneal`); with
+   ``refine_rounds > 0`` its state grid is also refined where the greedy action is
+   discontinuous, as the authors' follow-ups do (Takeda et al. 2000, 2001;
+   :meth:`cvq.Agent.refine`, :mod:`cvq.refinement`).
 3. :func:`step_responses` (figures 7 and 8): ball 3 m away, the greedy policies acting on
    every frame through the rendered camera.
 4. :func:`batch_runs`: ``batch_starts`` seeded starts, ball 3 m away, bearings spread evenly
    across the view, for the metrics (protocol: :mod:`cvq.paper.evaluation`).
-5. :func:`make_figures`: figures 5-9, and the refined grid over figure 5's data.
-6. :func:`write_metrics`: ``metrics.json``, ``metrics.txt``, ``batch_runs.json``.
+5. :func:`make_figures`: figures 5-9.
+6. :func:`write_metrics`: ``metrics.json`` (with its :mod:`provenance <cvq.paper.provenance>`),
+   ``metrics.txt``, ``batch_runs.json``.
 
 Every stage takes the :class:`Run` (``Run.start(args)``: the settings checked, the output
 folder made) and adds what it makes to it: the data set and :class:`Setup`, the agents, the step
@@ -45,6 +47,7 @@ from cvq.timing import TimingSpec
 from cvq.envs import GOAL
 from cvq.paper.args import COLLECT_GOAL_MODES, Args, check_fields
 from cvq.paper.goal_starts import GoalStarts
+from cvq.paper.provenance import provenance, reproduce_command
 from cvq.paper.evaluation import (evaluate_batch, fps_of, goal_tolerance_of, make_env, run_policy, run_stats,
                                   start_list, summarize, widest_bearing)
 from cvq.paper.metrics import (TASK_FLAGS, dataset_metrics, format_table, goal_vertex_report, method_metrics,
@@ -53,15 +56,15 @@ from cvq.paper.metrics import (TASK_FLAGS, dataset_metrics, format_table, goal_v
 __all__ = ["Args", "Setup", "Run", "check", "run", "collect_data", "train_agents", "step_responses",
            "batch_runs", "make_figures", "write_metrics", "make_agent", "train", "batch_starts", "format_table",
            "method_metrics", "fig9_run", "goal_vertex_report", "data_figures", "step_figures",
-           "chase_figure", "refine_figure", "refine_report", "replay_summary", "collection_env", "timing_spec",
+           "chase_figure", "refine_report", "replay_summary", "collection_env", "timing_spec",
            "METHODS", "TASK_FLAGS", "COLLECT_GOAL_MODES", "task_stats",
            # the evaluation protocol, re-exported for the notebook and scripts
            "make_env", "goal_tolerance_of", "fps_of", "widest_bearing", "run_policy", "run_stats",
            "summarize", "evaluate_batch"]
 
 #: the methods compared, in the order of every table: the paper's, its baseline, and the
-#: follow-up's refinement of the paper's method
-METHODS = ("cvq", "tabular", "cvq_refined")
+#: paper's learner with annealed replay (and a refined grid when ``refine_rounds > 0``)
+METHODS = ("cvq", "tabular", "cvq_annealed")
 
 
 @dataclass
@@ -167,20 +170,21 @@ def batch_starts(args: Args, max_bearing: float) -> List[Dict[str, Any]]:
 
 def make_agent(spaces_of, method: str, args: Args) -> Agent:
     """An agent for ``method`` (one of :data:`METHODS`) on the paper's grids; ``spaces_of`` is an
-    env or a :class:`Setup`. ``cvq_refined`` starts as ``cvq``: :func:`train` refines it."""
+    env or a :class:`Setup`. ``cvq_annealed`` starts as ``cvq``: :func:`train` anneals it."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     return Agent(spaces_of.observation_space, spaces_of.action_space, state_num=args.state_num,
-                 action_num=args.action_num, method="cvq" if method == "cvq_refined" else method,
+                 action_num=args.action_num, method="cvq" if method == "cvq_annealed" else method,
                  alpha=args.alpha, gamma=args.gamma, seed=args.seed, timing=timing_spec(args))
 
 
-def train(agent: Agent, data: Dataset, args: Args, refined: bool = False) -> Dict[str, Any]:
+def train(agent: Agent, data: Dataset, args: Args, enhanced: bool = False) -> Dict[str, Any]:
     """Offline replay of ``data`` until ``agent``'s greedy policy is stable (see Agent.fit);
-    ``refined``: the enhanced method, its state grid refined as well (Agent.refine,
-    ``args.refine_*``) and its replay annealed (Agent.anneal, ``args.anneal_*``)."""
+    ``enhanced``: the ``cvq_annealed`` method, its replay annealed (Agent.anneal,
+    ``args.anneal_*``) after ``args.refine_rounds`` rounds of refinement (Agent.refine,
+    ``args.refine_*``; none by default)."""
     shuffle = args.seed if args.shuffle else None
-    if not refined:
+    if not enhanced:
         return agent.fit(data, max_sweeps=args.max_sweeps, patience=args.patience, shuffle=shuffle,
                          progress=args.progress)
     history = agent.refine(data, rounds=args.refine_rounds, threshold=args.refine_threshold,
@@ -245,7 +249,7 @@ def train_agents(run: Run) -> Dict[str, Agent]:
     for method in METHODS:
         _log(f"[2/6] training {method} by offline replay ...", run.quiet)
         agent = make_agent(run.setup, method, run.args)
-        h = train(agent, run.data, run.args, refined=(method == "cvq_refined"))
+        h = train(agent, run.data, run.args, enhanced=(method == "cvq_annealed"))
         agent.save(run.out / f"agent_{method}.npz")
         run.agents[method] = agent
         sweeps, stable = replay_summary(agent)
@@ -288,7 +292,7 @@ def batch_runs(run: Run, methods: Optional[Sequence[str]] = None) -> Dict[str, L
 
 
 FIGURE_FILES = {"fig5": "fig5_centroids.png", "fig6": "fig6_actions.png", "fig7": "fig7_step_response.png",
-                "fig8": "fig8_motor_commands.png", "fig9": "fig9_chase.png", "refined_grid": "refined_grid.png"}
+                "fig8": "fig8_motor_commands.png", "fig9": "fig9_chase.png"}
 """The PNG file of each figure ``cvq reproduce`` writes."""
 
 
@@ -324,21 +328,12 @@ def chase_figure(args: Args, agent: Agent, setup: Setup, out: Path) -> Dict[str,
                                                           push_frame=args.fig9_push_frame))
 
 
-def refine_figure(data: Dataset, agent: Agent, out: Path) -> Dict[str, Path]:
-    """The refined state grid of a refined agent over figure 5's data: where, and why."""
-    from cvq.paper import plots
-
-    return _written(out, refined_grid=lambda p: plots.refined_grid(data, agent.history["refine"], p))
-
-
 def make_figures(run: Run) -> Dict[str, Path]:
-    """Stage 5: figures 5-9 as PNG files in ``run.out``, and the refined grid of ``cvq_refined``;
-    adds them to ``run.figures``."""
+    """Stage 5: figures 5-9 as PNG files in ``run.out``; adds them to ``run.figures``."""
     _need(run, "data", "setup", "agents", "step")
     _log("[5/6] figures ...", run.quiet)
     cvq = run.agents["cvq"]
-    refined = refine_figure(run.data, run.agents["cvq_refined"], run.out) if "cvq_refined" in run.agents else {}
-    run.figures.update({**data_figures(run.data, cvq, run.out), **refined,
+    run.figures.update({**data_figures(run.data, cvq, run.out),
                         **step_figures(run.step, run.setup, run.out),
                         **chase_figure(run.args, cvq, run.setup, run.out)})
     return run.figures
@@ -369,6 +364,7 @@ def write_metrics(run: Run) -> Dict[str, Any]:
                          "goal_tolerance_px": setup.goal_tolerance, "max_view_bearing_deg": setup.max_bearing}
     metrics["runtime_s"] = {k: round(v, 2) for k, v in run.times.items()}
     metrics["figures"] = {k: Path(v).name for k, v in run.figures.items()}
+    metrics["provenance"] = provenance(reproduce_command(args))
     with open(run.out / "metrics.json", "w") as f:
         json.dump(metrics, f, indent=2)
     with open(run.out / "batch_runs.json", "w") as f:

@@ -1,4 +1,4 @@
-"""Collection episodes that start at the goal, the robot at rest (issue 15).
+"""Collection episodes that start at the goal, the robot at rest.
 
 BallChase's random start keeps the ball's centroid more than twice the goal tolerance away
 from the goal, and random torques reach the goal only while moving, so an exploring robot

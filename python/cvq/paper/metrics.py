@@ -12,15 +12,25 @@ from cvq.envs import GOAL
 from cvq.paper.evaluation import run_stats, summarize
 
 __all__ = ["TASK_FLAGS", "task_stats", "replay_summary", "method_metrics", "dataset_metrics",
-           "goal_vertex_report", "refine_report", "goal_vertex_experiences", "format_table"]
+           "goal_vertex_report", "refine_report", "goal_vertex_experiences", "format_table", "OLD_METHOD_NAMES",
+           "renamed_methods"]
 
 #: BallChase's task events counted during collection (boolean ``info`` entries)
 TASK_FLAGS = ("goal_reached", "ball_lost")
+#: earlier names of methods, renamed when old metrics (or study run files) are read back
+OLD_METHOD_NAMES = {"cvq_refined": "cvq_annealed"}
+
+
+def renamed_methods(metrics: Dict[str, Any]) -> Dict[str, Any]:
+    """``metrics`` (a metrics.json's content) with the methods of :data:`OLD_METHOD_NAMES`
+    under their current names, in the same order; a key already current is kept as it is."""
+    return {OLD_METHOD_NAMES.get(k, k) if OLD_METHOD_NAMES.get(k, k) not in metrics else k: v
+            for k, v in metrics.items()}
 
 
 def task_stats(meta: Dict[str, Any]) -> Dict[str, int]:
     """BallChase's counts from a data set's ``meta`` (see ``collect(info_flags=TASK_FLAGS)``);
-    data sets of cvq 0.1 kept them under these names already."""
+    a data set without ``info_flags`` may hold them under these names directly."""
     legacy = ("episodes_goal", "goal_frames", "episodes_visiting_goal", "episodes_ball_lost")
     if "info_flags" not in meta and all(k in meta for k in legacy):
         return {k: meta[k] for k in legacy + ("episodes_truncated",)}

@@ -1,4 +1,4 @@
-"""Figures 5-9 of the paper, and the refined grid.
+"""Figures 5-9 of the paper, and the grid that :meth:`cvq.Agent.refine` made.
 
 Every function draws on a new ``matplotlib.figure.Figure`` (not pyplot's: no global state, no
 backend chosen, nothing to close) and returns it, so a notebook shows it inline; given a
@@ -22,9 +22,9 @@ __all__ = ["centroid_distribution", "action_distribution", "step_response_error"
            "chase_strip", "refined_grid"]
 
 W, H = IMAGE_SIZE
-COLORS = {"cvq": "tab:blue", "tabular": "tab:red", "cvq_refined": "tab:green"}
+COLORS = {"cvq": "tab:blue", "tabular": "tab:red", "cvq_annealed": "tab:green", "cvq_refined": "tab:purple"}
 LABELS = {"cvq": "continuous valued Q-learning", "tabular": "standard Q-learning",
-          "cvq_refined": "cvq, annealed replay (the follow-up's row)"}
+          "cvq_annealed": "cvq, annealed replay", "cvq_refined": "cvq, refined state grid (Agent.refine)"}
 
 
 def _shape(grid) -> str:
@@ -117,8 +117,11 @@ def refined_grid(data, refine_history: Dict[str, Any], path: PathLike = None) ->
             else:
                 a, b = verts[ins["lower"]], verts[ins["upper"]]
                 ax.plot([a[0], b[0]], [a[1], b[1]], color="tab:purple", lw=2.5, zorder=4)
-    ax.plot([], [], color="tab:orange", marker="o", mfc="none", label="spike and its box")
-    ax.plot([], [], color="tab:purple", lw=2.5, label="discontinuous edge and its breakpoint")
+    causes = {ins["cause"] for report in refine_history["rounds"] for ins in report["insertions"]}
+    if "spike" in causes:
+        ax.plot([], [], color="tab:orange", marker="o", mfc="none", label="spike and its box")
+    if "edge" in causes:
+        ax.plot([], [], color="tab:purple", lw=2.5, label="discontinuous edge and its breakpoint")
     ax.legend(loc="lower right", fontsize=7)
     shape = lambda g: " x ".join(str(len(p)) for p in g)  # noqa: E731
     rounds = ", ".join(f"round {r + 1} {styles[min(r, len(styles) - 1)][1]}"

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Union
 
+from cvq.paper.provenance import provenance, study_command
 from cvq.paper.study.backends import (CONNECT_TIMEOUT_S, Results, check_address, connect_ray, import_ray,
                                       pool_results, ray_results)
 from cvq.paper.study.model import RunSpec, Study, jsonable
@@ -114,7 +115,7 @@ def _header(study: Study, configs: Dict[str, Dict[str, Any]], status: str,
     from cvq import __version__
 
     return {"format": STUDY_FORMAT, "version": FORMAT_VERSION, "status": status, "cvq_version": __version__,
-            "study": study.describe(),
+            "study": study.describe(), "provenance": provenance(study_command(study.describe())),
             "interval": "95% Student t interval of the mean over seeds, mean +- t(0.975, n-1) s/sqrt(n), "
                         "clipped to the metric's range",
             "groups": [{"label": label, "config": cfg} for label, cfg in configs.items()],

@@ -7,6 +7,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Dict, List, Optional
 
+from cvq.paper.metrics import renamed_methods
 from cvq.paper.study.model import RunSpec, Study
 from cvq.paper.study.settings import StudyError
 from cvq.paper.study.stats import methods_of
@@ -39,7 +40,8 @@ def save_run(out: Path, spec: RunSpec, config: Dict[str, Any], res: Dict[str, An
 
 def load_run(path: Path, spec: RunSpec, config: Dict[str, Any]) -> Optional[Dict[str, Any]]:
     """The run file at ``path`` if it is whole, finished and of this run and settings; else None
-    (a damaged, partial, failed or foreign file is redone, never trusted)."""
+    (a damaged, partial, failed or foreign file is redone, never trusted). Methods stored
+    under an earlier name (:data:`cvq.paper.metrics.OLD_METHOD_NAMES`) come back renamed."""
     try:
         d = json.loads(path.read_text())
     except (OSError, ValueError):
@@ -47,7 +49,10 @@ def load_run(path: Path, spec: RunSpec, config: Dict[str, Any]) -> Optional[Dict
     ok = (isinstance(d, dict) and d.get("format") == RUN_FORMAT and d.get("status") == "ok"
           and d.get("run") == spec.id and d.get("seed") == spec.seed and d.get("config") == config
           and bool(methods_of(d.get("metrics"))))
-    return d if ok else None
+    if not ok:
+        return None
+    d["metrics"] = renamed_methods(d["metrics"])  # a run file written before a method's rename
+    return d
 
 
 def _diff(there: Any, here: Any, prefix: str = "") -> List[str]:
