@@ -8,7 +8,7 @@ takes place and refine the state space there. This module is that loop over a ba
 (:class:`cvq.ContinuousQ` or :class:`cvq.TabularQ`) and a fixed data set; the measure, the
 refinement rule and the table transfer are the Rust core's (``cvq._core.discontinuities``,
 ``refine_grid``, ``transfer_table``; their definitions are in ``src/refine.rs`` and
-``docs/refinement.md``, which also records how the settings below were chosen).
+``docs/refinement.md``; how the settings below were chosen: ``docs/research/refinement.md``).
 
 Example::
 

@@ -86,7 +86,7 @@ class Args:
     """offline replay: shuffle each sweep (seeded) instead of the recorded order"""
     refine_rounds: int = 0
     """cvq_annealed: rounds of measure, refine, refit of its state grid before the annealing
-    (``Agent.refine``); 0: the paper's grid (why: docs/research/refinement.md)"""
+    (``Agent.refine``); 0: the paper's grid (why: docs/research/goal-stop.md)"""
     refine_threshold: float = refinement.THRESHOLD
     """cvq_annealed: greedy-action distance (in [0, 1]) that makes an edge discontinuous"""
     refine_min_experiences: int = refinement.MIN_EXPERIENCES

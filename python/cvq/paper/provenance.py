@@ -81,7 +81,7 @@ def reproduce_command(config: Any) -> str:
     workers and progress bars change no result and are left out."""
     from cvq.paper.args import Args
 
-    cfg = dataclasses.asdict(config) if dataclasses.is_dataclass(config) else dict(config)
+    cfg = dataclasses.asdict(config) if isinstance(config, Args) else dict(config)
     full, quick = _changed(cfg, dataclasses.asdict(Args())), _changed(cfg, dataclasses.asdict(Args.quick()))
     sets = quick if len(quick) < len(full) else full
     return " ".join(["cvq reproduce", f"--seed {cfg.get('seed', 0)}"] + (["--quick"] if sets is quick else [])
