@@ -110,14 +110,17 @@ class Run:
     """seconds per stage (``collect_s``, ..., ``total_s``), as :func:`run` measures them"""
     metrics: Optional[Dict[str, Any]] = None
     """stage 6: what ``metrics.json`` holds"""
+    provenance: Optional[Dict[str, Any]] = None
+    """the command, commit, versions and machine, as :meth:`start` found them"""
 
     @classmethod
     def start(cls, args: Args, quiet: bool = False) -> "Run":
-        """Check every setting of ``args`` (:func:`check`), then make the output folder."""
+        """Check every setting of ``args`` (:func:`check`), then make the output folder and note
+        the provenance (:mod:`cvq.paper.provenance`) that ``metrics.json`` keeps."""
         check(args)
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        return cls(args, out, quiet)
+        return cls(args, out, quiet, provenance=provenance(reproduce_command(args)))
 
 
 # ----------------------------------------------------------------------------------------
@@ -364,7 +367,7 @@ def write_metrics(run: Run) -> Dict[str, Any]:
                          "goal_tolerance_px": setup.goal_tolerance, "max_view_bearing_deg": setup.max_bearing}
     metrics["runtime_s"] = {k: round(v, 2) for k, v in run.times.items()}
     metrics["figures"] = {k: Path(v).name for k, v in run.figures.items()}
-    metrics["provenance"] = provenance(reproduce_command(args))
+    metrics["provenance"] = run.provenance or provenance(reproduce_command(args))
     with open(run.out / "metrics.json", "w") as f:
         json.dump(metrics, f, indent=2)
     with open(run.out / "batch_runs.json", "w") as f:
