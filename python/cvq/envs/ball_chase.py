@@ -173,8 +173,8 @@ class BallChaseEnv(gym.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
 
     FRAME_DT = 1.0 / 30.0
-    SUBSTEPS = 4  # 1/120 s physics steps: 8 would halve the analytic step rate
-    SOLVER_ITERATIONS = 20  # the default 50 doubles the step cost for no visible change
+    SUBSTEPS = 4  # 1/120 s physics steps: the analytic step's cost grows with their number
+    SOLVER_ITERATIONS = 20  # pybullet's default 50 costs more per step for no visible change
     SETTLE_STEPS = 120  # single sub-steps for the robot to come to rest on its wheels
     GOAL = GOAL
     # the third-person view (render()) and the GUI's camera: from 1.8 m behind the robot and

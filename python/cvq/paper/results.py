@@ -98,7 +98,19 @@ def metrics_section(metrics: Dict[str, Any], source: str) -> List[str]:
     head = ["method"] + [METRIC_COLUMNS[k][0] for k in METRIC_COLUMNS]
     rows = [[m] + [_fmt(metrics[m].get(k), fmt) for k, (_, fmt) in METRIC_COLUMNS.items()] for m in methods]
     return lines + _table(head, rows) + [""] + provenance_lines(
-        metrics.get("provenance"), reproduce_command(cfg) if cfg else None) + [""]
+        metrics.get("provenance"), reproduce_command(_as_set(cfg)) if cfg else None) + [""]
+
+
+def _as_set(config: Dict[str, Any]) -> Dict[str, Any]:
+    """A metrics.json's config with ``eval_frames`` back to None where it is the env's time
+    limit (metrics.json keeps the resolved number; the command line leaves it out)."""
+    import gymnasium as gym
+
+    from cvq.envs import ENV_ID
+
+    if config.get("eval_frames") == gym.spec(ENV_ID).max_episode_steps:
+        return {**config, "eval_frames": None}
+    return config
 
 
 def study_section(study: Dict[str, Any], source: str) -> List[str]:
