@@ -26,7 +26,8 @@ def _stats(values):
 
 def test_results_md_from_small_json(tmp_path):
     metrics = {"cvq": _method(), "tabular": _method(success_rate=0.5), "cvq_refined": _method(final_error_px=0.25),
-               "dataset": {"size": 10}, "config": {"seed": 4, "batch_camera": "analytic", "alpha": 0.1}}
+               "dataset": {"size": 10},
+               "config": {"seed": 4, "batch_camera": "analytic", "alpha": 0.1, "eval_frames": 400}}
     study = {"status": "complete", "provenance": PROV,
              "study": {"seeds": [0, 1, 2], "quick": True, "set": {}, "sweep": {}, "figures": False},
              "groups": [{"label": "", "seeds": [0, 1, 2], "failed_seeds": [],
@@ -46,7 +47,8 @@ def test_results_md_from_small_json(tmp_path):
     # the one seed: the old key comes back under its current name, each value as the run has it
     assert "| cvq_annealed | 100% | 100% | 0% | 3.00 | 0.25 |" in text and "cvq_refined" not in text
     assert "- provenance: not recorded" in text
-    assert "`cvq reproduce --seed 4 --quick --set alpha=0.1`" in text  # rebuilt from its config
+    # rebuilt from its config; eval_frames at the env's time limit is the default, left out
+    assert "`cvq reproduce --seed 4 --quick --set alpha=0.1`" in text
     # the study: mean ± t(0.975, 2) s / sqrt(3), a rate in percentage points, the missing jerk skipped
     half = t_quantile(0.975, 2) * 1.0 / math.sqrt(3)  # the standard deviation of 1, 2, 3 is 1
     assert f"50% ± {half / 2 * 100:.0f} pp (n=3)" in text  # that of 1, 0.5, 0 is 0.5
