@@ -22,7 +22,7 @@ from cvq.envs import CAMERA_MODES, GOAL, OBSERVATION_MODES
 from cvq.envs.rendering import Pose, RenderedCamera
 from cvq.envs.robot import DiffDriveRobot
 from cvq.envs.sim import Sim
-from cvq.envs.task import BallChaseTask, real
+from cvq.envs.task import BallChaseTask, finite_float
 
 __all__ = ["BallChaseEnv", "BallChaseTask", "DiffDriveRobot"]
 
@@ -172,8 +172,8 @@ class BallChaseEnv(gym.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
 
     FRAME_DT = 1.0 / 30.0
-    SUBSTEPS = 4  # 1/120 s physics steps: 8 would halve the analytic step rate
-    SOLVER_ITERATIONS = 20  # the default 50 doubles the step cost for no visible change
+    SUBSTEPS = 4  # 1/120 s physics steps: the analytic step's cost grows with their number
+    SOLVER_ITERATIONS = 20  # pybullet's default 50 costs more per step for no visible change
     SETTLE_STEPS = 120  # single sub-steps for the robot to come to rest on its wheels
     GOAL = GOAL
     # the third-person view (render()) and the GUI's camera: from 1.8 m behind the robot and
@@ -282,7 +282,7 @@ class BallChaseEnv(gym.Env):
         if distance is not None:
             distance = self.task.check_distance("options['ball_distance']", distance)
         if bearing is not None:
-            bearing = real("options['ball_bearing']", bearing)
+            bearing = finite_float("options['ball_bearing']", bearing)
         self.task.check_start(distance, bearing)
         distance, bearing = self.task.sample_start(self.np_random, distance, bearing)
         self.sim.restore()
@@ -373,7 +373,7 @@ class BallChaseEnv(gym.Env):
         """Put the ball at rest ``distance`` m from the robot's centre, ``bearing`` degrees
         to its left (negative: right)."""
         distance = self.task.check_distance("distance", distance)
-        bearing = real("bearing", bearing)
+        bearing = finite_float("bearing", bearing)
         self.sim.require()
         self.task.place_ball(self.robot, distance, bearing)
         self._image = None
