@@ -16,7 +16,7 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use cvq::learner::Scratch;
+use cvq::learning::learner::Scratch;
 use cvq::{ContinuousQ, Grid, Interpolation, Learner, Transition};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};

@@ -12,25 +12,17 @@
 //! table to the refined grid). `bindings` exposes them to Python as `cvq._core`.
 
 pub mod camera;
-pub mod continuous;
 pub mod error;
-pub mod grid;
 pub mod input;
-pub mod learner;
+pub mod learning;
 pub mod outline;
-pub mod refine;
-pub mod replay;
-pub mod simplex;
-pub mod table;
-pub mod tabular;
-pub mod timing;
 
 mod bindings;
 
-pub use continuous::ContinuousQ;
 pub use error::CoreError;
-pub use grid::{Dominant, Grid, Interpolation};
-pub use learner::{Learner, Transition, Transitions};
-pub use table::QTable;
-pub use tabular::TabularQ;
-pub use timing::{Reason, UpdateTiming};
+pub use learning::continuous::ContinuousQ;
+pub use learning::grid::{Dominant, Grid, Interpolation};
+pub use learning::learner::{Learner, Transition, Transitions};
+pub use learning::table::QTable;
+pub use learning::tabular::TabularQ;
+pub use learning::timing::{Reason, UpdateTiming};

@@ -4,7 +4,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple, PyType};
 
 use super::{array_field, as_i64, damaged, field, rows_out, scalars_out, Floats};
-use crate::grid::{Grid, Interpolation};
+use crate::learning::grid::{Grid, Interpolation};
 
 fn key(prefix: &str, name: &str) -> String {
     if prefix.is_empty() {

@@ -12,12 +12,12 @@ use super::{
     array_field, as_i64, damaged, field, number_field, rows_out, scalars_out, seed_arg, Floats,
     Owned, DETACH_AT,
 };
-use crate::continuous::ContinuousQ;
 use crate::input::{check_count, Layout};
-use crate::learner::{BatchArrays, Learner};
-use crate::replay::{StableOptions, UntilStable};
-use crate::table::QTable;
-use crate::tabular::TabularQ;
+use crate::learning::continuous::ContinuousQ;
+use crate::learning::learner::{BatchArrays, Learner};
+use crate::learning::replay::{StableOptions, UntilStable};
+use crate::learning::table::QTable;
+use crate::learning::tabular::TabularQ;
 
 #[doc = pydoc!("QLearner")]
 #[pyclass(name = "QLearner", module = "cvq._core", subclass, frozen)]

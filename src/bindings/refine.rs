@@ -1,6 +1,6 @@
 //! `cvq._core.discontinuities`, `refine_grid`, `transfer_table`, `cell_counts` and
 //! `check_refinement`: conversions of arrays and errors only, the method lives in
-//! `crate::refine`. The docstrings come from `python/cvq/_core.pyi`.
+//! `crate::learning::refine`. The docstrings come from `python/cvq/_core.pyi`.
 
 use numpy::ndarray::{Array2, ArrayD, IxDyn};
 use numpy::IntoPyArray;
@@ -10,7 +10,7 @@ use pyo3::types::PyDict;
 
 use super::grid::PyGrid;
 use super::{as_i64, Floats};
-use crate::refine::{self, Cause, RefineOptions, Table};
+use crate::learning::refine::{self, Cause, RefineOptions, Table};
 
 #[doc = pydoc!("discontinuities")]
 #[pyfunction]

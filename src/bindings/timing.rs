@@ -7,7 +7,7 @@ use pyo3::types::PyTuple;
 
 use super::grid::PyGrid;
 use super::{as_i64, Floats};
-use crate::timing::{GridTiming, UpdateTiming};
+use crate::learning::timing::{GridTiming, UpdateTiming};
 
 #[doc = pydoc!("UpdateTiming")]
 #[pyclass(name = "UpdateTiming", module = "cvq._core", frozen)]

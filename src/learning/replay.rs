@@ -8,8 +8,8 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 
 use crate::error::{CoreError, Result};
-use crate::grid::Grid;
-use crate::learner::{Learner, Transitions};
+use crate::learning::grid::Grid;
+use crate::learning::learner::{Learner, Transitions};
 
 /// The sparse contribution values of every row of a batch on one grid.
 #[derive(Debug, Clone)]
@@ -287,8 +287,8 @@ pub fn until_stable<L: Learner + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::continuous::ContinuousQ;
-    use crate::tabular::TabularQ;
+    use crate::learning::continuous::ContinuousQ;
+    use crate::learning::tabular::TabularQ;
     use rand::{RngExt, SeedableRng};
 
     #[test]

@@ -4,9 +4,9 @@
 //! action of argmax_j Q_sj.
 
 use crate::error::Result;
-use crate::grid::Grid;
-use crate::learner::{Learner, Scratch, Transition};
-use crate::table::QTable;
+use crate::learning::grid::Grid;
+use crate::learning::learner::{Learner, Scratch, Transition};
+use crate::learning::table::QTable;
 
 #[derive(Debug, Clone)]
 pub struct TabularQ {

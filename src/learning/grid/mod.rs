@@ -467,7 +467,7 @@ impl Grid {
             lower[k] = l;
             f[k] = t;
         }
-        crate::simplex::weights_into(&lower[..n], &f[..n], &self.strides, idx, w);
+        crate::learning::simplex::weights_into(&lower[..n], &f[..n], &self.strides, idx, w);
     }
 
     /// Eq. (2)-(3) over the hyper cube; see `weights_into`.

@@ -11,7 +11,7 @@
 //! interpolation is continuous. Equal f are ordered by axis, which only picks one of the
 //! simplices sharing that face.
 
-use crate::grid::MAX_AXES;
+use crate::learning::grid::MAX_AXES;
 
 /// The n + 1 contribution values of the simplex holding a point, from its cell on each axis:
 /// `lower[k]` (the cell's lower vertex on axis k), `f[k]` (local coordinate) and the grid's
@@ -51,11 +51,11 @@ pub fn weights_into(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::tests::{
+    use crate::learning::grid::tests::{
         arb_grid_and_point_of, assert_exact_at_vertex, assert_linear_precision,
         assert_partition_of_unity,
     };
-    use crate::grid::{Grid, Interpolation};
+    use crate::learning::grid::{Grid, Interpolation};
     use proptest::prelude::*;
 
     fn arb_grid_and_point() -> impl Strategy<Value = (Grid, Vec<f64>)> {

@@ -4,8 +4,8 @@
 //! action costs the rows it reads, not N x M), and the hyper-parameters alpha and gamma.
 
 use crate::error::{CoreError, Result};
-use crate::grid::Grid;
 use crate::input::{check_finite, shape_str, ArrayRef};
+use crate::learning::grid::Grid;
 
 #[derive(Debug, Clone)]
 pub struct QTable {

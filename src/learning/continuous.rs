@@ -4,10 +4,10 @@
 //! contribute to it. All sums run over the 2^n x 2^m non-zero contributions only.
 
 use crate::error::Result;
-use crate::grid::Grid;
-use crate::learner::{Acc, Learner, Scratch, Transition, Transitions};
-use crate::replay::SweepCache;
-use crate::table::QTable;
+use crate::learning::grid::Grid;
+use crate::learning::learner::{Acc, Learner, Scratch, Transition, Transitions};
+use crate::learning::replay::SweepCache;
+use crate::learning::table::QTable;
 
 #[derive(Debug, Clone)]
 pub struct ContinuousQ {
@@ -233,7 +233,7 @@ impl ContinuousQ {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learner::Transitions;
+    use crate::learning::learner::Transitions;
     use proptest::prelude::*;
     use rand::rngs::Xoshiro256PlusPlus;
     use rand::{RngExt, SeedableRng};
@@ -454,7 +454,7 @@ mod tests {
         );
         assert!(set
             .clone()
-            .with_interpolation(crate::grid::Interpolation::Simplex)
+            .with_interpolation(crate::learning::grid::Interpolation::Simplex)
             .is_err());
         assert_eq!(Grid::discrete(0).unwrap_err().arg, "n");
         assert_eq!(set.weights(&[2.0]), (vec![2], vec![1.0]));
@@ -564,7 +564,7 @@ mod tests {
         assert_eq!(f1.table().q(), f2.table().q());
         // Sweeps that reuse cached contribution values equal sweeps that recompute them.
         let mut plain = paper();
-        let means = crate::replay::replay_plain(&mut plain, &t, 3, Some(4));
+        let means = crate::learning::replay::replay_plain(&mut plain, &t, 3, Some(4));
         let mut cached = paper();
         assert_eq!(means, cached.fit(&t, 3, Some(4)).unwrap());
         assert_eq!(plain.table().q(), cached.table().q());

@@ -60,9 +60,9 @@
 //! [`UpdateTiming::reset`] would and fires only if `terminal` is set.
 
 use crate::error::{CoreError, Result};
-pub use crate::grid::Dominant;
-use crate::grid::Grid;
 use crate::input::{check_count, check_finite, ArrayRef};
+pub use crate::learning::grid::Dominant;
+use crate::learning::grid::Grid;
 
 /// Why a step fired (see the module documentation).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

@@ -5,8 +5,8 @@
 
 use crate::error::{CoreError, Result};
 use crate::input::{check_finite, check_rows, ArrayRef, Layout};
-use crate::replay::SweepCache;
-use crate::table::QTable;
+use crate::learning::replay::SweepCache;
+use crate::learning::table::QTable;
 
 /// One experience: (x, u, r, x', terminal) (paper, section 3.3).
 #[derive(Debug, Clone, Copy)]
@@ -399,7 +399,7 @@ pub trait Learner: Send + Sync {
         } else {
             None
         };
-        Ok(crate::replay::replay(
+        Ok(crate::learning::replay::replay(
             self,
             t,
             epochs,

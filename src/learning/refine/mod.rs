@@ -62,8 +62,8 @@
 use std::collections::{HashMap, HashSet};
 
 use crate::error::{CoreError, Result};
-use crate::grid::Grid;
 use crate::input::{check_finite, check_rows, shape_str, ArrayRef};
+use crate::learning::grid::Grid;
 
 /// The smallest fraction of an interval a new breakpoint keeps from the interval's ends.
 pub const MIN_FRACTION: f64 = 0.1;
