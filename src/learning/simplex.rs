@@ -11,7 +11,9 @@
 //! interpolation is continuous. Equal f are ordered by axis, which only picks one of the
 //! simplices sharing that face.
 
-use crate::learning::grid::MAX_AXES;
+/// The most axes a grid may have: its 2^n corners must stay few enough to enumerate, and the
+/// simplex's order of the axes is kept on the stack.
+pub const MAX_AXES: usize = 16;
 
 /// The n + 1 contribution values of the simplex holding a point, from its cell on each axis:
 /// `lower[k]` (the cell's lower vertex on axis k), `f[k]` (local coordinate) and the grid's
@@ -51,83 +53,6 @@ pub fn weights_into(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learning::grid::tests::{
-        arb_grid_and_point_of, assert_exact_at_vertex, assert_linear_precision,
-        assert_partition_of_unity,
-    };
-    use crate::learning::grid::{Grid, Interpolation};
-    use proptest::prelude::*;
-
-    fn arb_grid_and_point() -> impl Strategy<Value = (Grid, Vec<f64>)> {
-        arb_grid_and_point_of(1..7, Interpolation::Simplex)
-    }
-
-    fn dense(g: &Grid, x: &[f64]) -> Vec<f64> {
-        let (idx, w) = g.weights(x);
-        let mut d = vec![0.0; g.len()];
-        for (i, wi) in idx.into_iter().zip(w) {
-            d[i] += wi;
-        }
-        d
-    }
-
-    proptest! {
-        #[test]
-        fn weights_are_a_partition_of_unity_over_n_plus_one_vertices((g, x) in arb_grid_and_point()) {
-            assert_partition_of_unity(&g, &x)?; // eq. (4) holds
-            let (mut idx, _) = g.weights(&x);
-            idx.sort();
-            idx.dedup();
-            prop_assert_eq!(idx.len(), g.ndim() + 1, "distinct vertices");
-        }
-
-        #[test]
-        fn linear_precision_and_exact_vertices((g, x) in arb_grid_and_point(), pick in any::<prop::sample::Index>()) {
-            assert_linear_precision(&g, &x)?;
-            assert_exact_at_vertex(&g, pick.index(g.len()))?;
-        }
-
-        #[test]
-        fn continuous_across_simplex_faces((g, x) in arb_grid_and_point(), a in 0usize..6, b in 0usize..6, eps in 1e-9f64..1e-6) {
-            // Put x on the face f_a = f_b (when a != b), then step off it either way.
-            let n = g.ndim();
-            let (a, b) = (a % n, b % n);
-            let mut x = x;
-            for (k, v) in x.iter_mut().enumerate() {
-                let p = &g.axes()[k];
-                *v = v.clamp(p[0], p[p.len() - 1]);
-            }
-            let cell = |k: usize, v: f64| {
-                let p = &g.axes()[k];
-                let j = p.partition_point(|&q| q <= v).clamp(1, p.len() - 1) - 1;
-                (p[j], p[j + 1] - p[j])
-            };
-            let (lo_a, wa) = cell(a, x[a]);
-            let (lo_b, wb) = cell(b, x[b]);
-            let f = ((x[a] - lo_a) / wa).clamp(0.1, 0.9);
-            x[a] = lo_a + f * wa;
-            x[b] = lo_b + f * wb;
-            let mut up = x.clone();
-            up[a] += eps * wa;
-            let mut down = x.clone();
-            down[a] -= eps * wa;
-            let (du, dd, dx) = (dense(&g, &up), dense(&g, &down), dense(&g, &x));
-            for i in 0..g.len() {
-                prop_assert!((du[i] - dx[i]).abs() <= 2.0 * eps + 1e-12);
-                prop_assert!((dd[i] - dx[i]).abs() <= 2.0 * eps + 1e-12);
-            }
-        }
-
-        #[test]
-        fn dominant_is_the_largest_weight_lowest_index_on_ties((g, x) in arb_grid_and_point()) {
-            let (idx, w) = g.weights(&x);
-            let (d, wd) = g.dominant(&x);
-            let best = w.iter().cloned().fold(f64::MIN, f64::max);
-            prop_assert_eq!(wd, best);
-            let lowest = idx.iter().zip(&w).filter(|(_, &v)| v == best).map(|(&i, _)| i).min().unwrap();
-            prop_assert_eq!(d, lowest);
-        }
-    }
 
     #[test]
     fn two_dimensional_cell_splits_along_the_diagonal() {

@@ -1,15 +1,17 @@
 //! Representative states (or actions): the vertices of a tessellation of a box into hyper
-//! boxes, and the contribution value of each vertex for an input (paper, section 3.1).
-//!
-//! Vertices are numbered in numpy C order (last axis fastest), so a table with one row per
-//! vertex reshapes to the grid's shape. Inputs outside the box are clamped to its boundary:
-//! the contribution vector of an outside point is that of the nearest point of the box.
+//! boxes (paper, section 3.1). Vertices are numbered in numpy C order (last axis fastest), so a
+//! table with one row per vertex reshapes to the grid's shape. The contribution value of each
+//! vertex for an input (eq. 2-4) is computed in `contribution`.
 
 use crate::error::{CoreError, Result};
-use crate::input::{check_finite, check_rows, ArrayRef, Layout};
+use crate::input::{check_finite, check_rows, ArrayRef};
 
-/// The largest number of axes: 2^n corners must stay small enough to enumerate.
-pub const MAX_AXES: usize = 16;
+mod contribution;
+#[cfg(test)]
+mod tests;
+
+pub use super::simplex::MAX_AXES;
+pub use contribution::{interval, Dominant};
 
 /// How a grid turns an input into contribution values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -54,14 +56,6 @@ pub struct Grid {
     even: Vec<Option<(f64, f64)>>,
     strides: Vec<usize>,
     len: usize,
-}
-
-/// The cell of one axis that holds a coordinate, and where in it the coordinate lies.
-#[derive(Debug, Clone, Copy)]
-struct AxisCell {
-    lower: usize,
-    /// Position in the cell in units of the cell's own width (footnote 1), in [0, 1].
-    t: f64,
 }
 
 impl Grid {
@@ -170,10 +164,7 @@ impl Grid {
                 .ok_or_else(|| CoreError::new("num", "the grid has too many vertices"))?;
         }
         let n = axes.len();
-        let mut strides = vec![1usize; n];
-        for k in (0..n.saturating_sub(1)).rev() {
-            strides[k] = strides[k + 1] * axes[k + 1].len();
-        }
+        let strides = strides_of(&axes.iter().map(Vec::len).collect::<Vec<_>>());
         Ok(Grid {
             interpolation: Interpolation::Multilinear,
             even: vec![None; n],
@@ -418,140 +409,6 @@ impl Grid {
         }
     }
 
-    #[inline(always)]
-    fn cell(&self, k: usize, x: f64) -> AxisCell {
-        let pts = &self.axes[k];
-        let last = pts.len() - 1;
-        // max/min rather than clamp, whose check that pts[0] <= pts[last] (true by
-        // construction) costs a compare and a branch per axis of every query.
-        let x = x.max(pts[0]).min(pts[last]);
-        let lower = match self.even[k] {
-            Some((low, inv_step)) => (((x - low) * inv_step) as usize).min(last - 1),
-            None => pts.partition_point(|&p| p <= x).clamp(1, last) - 1,
-        };
-        // Rounding in the O(1) guess can land one cell off; the points themselves decide.
-        let lower = if x < pts[lower] {
-            lower - 1
-        } else if x > pts[lower + 1] {
-            lower + 1
-        } else {
-            lower
-        };
-        let t = (x - pts[lower]) / (pts[lower + 1] - pts[lower]);
-        AxisCell { lower, t }
-    }
-
-    /// The contribution values of eq. (2)-(3): the 2^n vertices of the hyper cube holding `x`
-    /// and, for each, the volume of the hyper box diagonal to it. Corner `c` takes the upper
-    /// vertex on axis k when bit (n-1-k) of c is set, so indices come out increasing.
-    /// `x` must have been checked with `check_point`.
-    #[inline]
-    pub fn weights_into(&self, x: &[f64], idx: &mut [usize], w: &mut [f64]) {
-        match self.interpolation {
-            Interpolation::Multilinear => self.multilinear_into(x, idx, w),
-            Interpolation::Simplex => self.simplex_into(x, idx, w),
-            Interpolation::Discrete => {
-                idx[0] = x[0] as usize; // checked: a whole number in [0, N)
-                w[0] = 1.0;
-            }
-        }
-    }
-
-    /// The n + 1 contribution values of the Kuhn simplex holding `x` (see `simplex`).
-    #[inline]
-    fn simplex_into(&self, x: &[f64], idx: &mut [usize], w: &mut [f64]) {
-        let n = self.ndim();
-        let (mut lower, mut f) = ([0usize; MAX_AXES], [0.0; MAX_AXES]);
-        for k in 0..n {
-            let AxisCell { lower: l, t } = self.cell(k, x[k]);
-            lower[k] = l;
-            f[k] = t;
-        }
-        crate::learning::simplex::weights_into(&lower[..n], &f[..n], &self.strides, idx, w);
-    }
-
-    /// Eq. (2)-(3) over the hyper cube; see `weights_into`.
-    #[inline]
-    fn multilinear_into(&self, x: &[f64], idx: &mut [usize], w: &mut [f64]) {
-        let mut base = 0usize;
-        idx[0] = 0;
-        w[0] = 1.0;
-        // Build the 2^n products axis by axis, doubling the filled prefix each time; offsets
-        // are relative to the lowest vertex until its index is known.
-        let mut filled = 1usize;
-        for k in (0..self.ndim()).rev() {
-            let AxisCell { lower, t } = self.cell(k, x[k]);
-            let stride = self.strides[k];
-            base += lower * stride;
-            let (lo, hi) = idx[..2 * filled].split_at_mut(filled);
-            for (l, h) in lo.iter().zip(hi.iter_mut()) {
-                *h = *l + stride;
-            }
-            let (lo, hi) = w[..2 * filled].split_at_mut(filled);
-            for (l, h) in lo.iter_mut().zip(hi.iter_mut()) {
-                *h = *l * t; // eq. (3), the upper vertex: 1 - |x^i - x| = t
-                *l *= 1.0 - t; // eq. (3), the lower vertex
-            }
-            filled *= 2;
-        }
-        for i in &mut idx[..filled] {
-            *i += base;
-        }
-    }
-
-    /// Convenience form of `weights_into` returning owned vectors.
-    pub fn weights(&self, x: &[f64]) -> (Vec<usize>, Vec<f64>) {
-        let mut idx = vec![0; self.contributions()];
-        let mut w = vec![0.0; self.contributions()];
-        self.weights_into(x, &mut idx, &mut w);
-        (idx, w)
-    }
-
-    /// The vertex with the largest contribution value, and that value; ties go to the lowest
-    /// index.
-    pub fn dominant(&self, x: &[f64]) -> (usize, f64) {
-        match self.interpolation {
-            Interpolation::Multilinear => self.dominant_multilinear(x),
-            Interpolation::Discrete => (x[0] as usize, 1.0),
-            Interpolation::Simplex => {
-                let (mut idx, mut w) = ([0usize; MAX_AXES + 1], [0.0; MAX_AXES + 1]);
-                let c = self.contributions();
-                self.simplex_into(x, &mut idx[..c], &mut w[..c]);
-                let mut best = 0;
-                for k in 1..c {
-                    if w[k] > w[best] || (w[k] == w[best] && idx[k] < idx[best]) {
-                        best = k;
-                    }
-                }
-                (idx[best], w[best])
-            }
-        }
-    }
-
-    /// The multilinear contribution factorises over the axes, so the nearest vertex on each
-    /// axis wins; a tie (the input exactly between two vertices) goes to the lower one, i.e.
-    /// the lowest index.
-    fn dominant_multilinear(&self, x: &[f64]) -> (usize, f64) {
-        let mut index = 0usize;
-        let mut value = 1.0;
-        for (k, &xk) in x.iter().enumerate().take(self.ndim()) {
-            let AxisCell { lower, t } = self.cell(k, xk);
-            let (i, l) = if t > 0.5 {
-                (lower + 1, t)
-            } else {
-                (lower, 1.0 - t)
-            };
-            index += i * self.strides[k];
-            value *= l;
-        }
-        (index, value)
-    }
-
-    /// The index of the representative vector nearest to `x` (largest contribution value).
-    pub fn nearest(&self, x: &[f64]) -> usize {
-        self.dominant(x).0
-    }
-
     /// The representative vectors x^i, row-major (N, n) in flat-index order.
     pub fn vertices(&self) -> Vec<f64> {
         let n = self.ndim();
@@ -562,57 +419,6 @@ impl Grid {
         v
     }
 
-    /// The sparse contribution vectors of one point or a batch: 2^n indices and values per
-    /// row (eq. 2-3), and the layout the input had.
-    pub fn weights_of(&self, x: ArrayRef) -> Result<(Vec<usize>, Vec<f64>, Layout)> {
-        let layout = x.points("x", self.ndim())?;
-        self.check_values("x", x.data)?;
-        let c = self.contributions();
-        let mut idx = vec![0usize; layout.rows() * c];
-        let mut w = vec![0.0; layout.rows() * c];
-        for ((x, i), wr) in x
-            .data
-            .chunks_exact(self.ndim())
-            .zip(idx.chunks_exact_mut(c))
-            .zip(w.chunks_exact_mut(c))
-        {
-            self.weights_into(x, i, wr);
-        }
-        Ok((idx, w, layout))
-    }
-
-    /// The dense contribution vectors (w_1^x, ..., w_N^x) of eq. (2): N values per row.
-    pub fn dense_weights_of(&self, x: ArrayRef) -> Result<(Vec<f64>, Layout)> {
-        let layout = x.points("x", self.ndim())?;
-        self.check_values("x", x.data)?;
-        let (len, c) = (self.len, self.contributions());
-        let mut out = vec![0.0; layout.rows() * len];
-        let (mut idx, mut w) = (vec![0; c], vec![0.0; c]);
-        for (x, o) in x
-            .data
-            .chunks_exact(self.ndim())
-            .zip(out.chunks_exact_mut(len))
-        {
-            self.weights_into(x, &mut idx, &mut w);
-            for (&i, &wi) in idx.iter().zip(&w) {
-                o[i] += wi;
-            }
-        }
-        Ok((out, layout))
-    }
-
-    /// The dominant vertex of each point (see `dominant`).
-    pub fn nearest_of(&self, x: ArrayRef) -> Result<(Vec<usize>, Layout)> {
-        let layout = x.points("x", self.ndim())?;
-        self.check_values("x", x.data)?;
-        let found = x
-            .data
-            .chunks_exact(self.ndim())
-            .map(|p| self.nearest(p))
-            .collect();
-        Ok((found, layout))
-    }
-
     /// Checks a row-major batch of points against this grid: the number of rows.
     pub fn check_batch(&self, arg: &str, xs: &[f64]) -> Result<usize> {
         let b = check_rows(arg, xs, self.ndim())?;
@@ -621,231 +427,12 @@ impl Grid {
     }
 }
 
-/// The dominant representative state of an input: the vertex with the largest contribution
-/// value (eq. 2-3) and that value. The time to update (section 3.3, `timing`) watches it; any
-/// tessellation that can say it will do, so the rule can be tested on toy lattices.
-pub trait Dominant {
-    /// `(flat vertex index, contribution value in [0, 1])`, ties to the lowest index.
-    fn dominant(&self, x: &[f64]) -> (usize, f64);
-}
-
-impl<T: Dominant + ?Sized> Dominant for &T {
-    fn dominant(&self, x: &[f64]) -> (usize, f64) {
-        (**self).dominant(x)
+/// The strides of a C-order array of `shape`: how far apart in flat index neighbours on each
+/// axis are.
+pub fn strides_of(shape: &[usize]) -> Vec<usize> {
+    let mut strides = vec![1usize; shape.len()];
+    for k in (0..shape.len().saturating_sub(1)).rev() {
+        strides[k] = strides[k + 1] * shape[k + 1];
     }
-}
-
-impl Dominant for Grid {
-    fn dominant(&self, x: &[f64]) -> (usize, f64) {
-        Grid::dominant(self, x)
-    }
-}
-
-#[cfg(test)]
-pub(crate) mod tests {
-    use super::*;
-    use proptest::prelude::*;
-    use proptest::test_runner::TestCaseError;
-
-    fn paper_state_grid() -> Grid {
-        Grid::uniform(&[0.0, 0.0], &[256.0, 220.0], &[9, 9]).unwrap()
-    }
-
-    #[test]
-    fn flat_index_is_c_order() {
-        let g = Grid::uniform(&[0.0, 0.0, 0.0], &[1.0, 2.0, 3.0], &[2, 3, 4]).unwrap();
-        let mut v = [0.0; 3];
-        g.vertex_into(12 + 2 * 4 + 3, &mut v);
-        assert_eq!(v, [1.0, 2.0, 3.0]);
-        assert_eq!(g.len(), 24);
-    }
-
-    #[test]
-    fn paper_example_two_dimensional_areas() {
-        // Fig. 1: the four areas of the boxes diagonal to each vertex.
-        let g = Grid::uniform(&[0.0, 0.0], &[1.0, 1.0], &[2, 2]).unwrap();
-        let (idx, w) = g.weights(&[0.25, 0.75]);
-        assert_eq!(idx, vec![0, 1, 2, 3]);
-        let expect = [0.75 * 0.25, 0.75 * 0.75, 0.25 * 0.25, 0.25 * 0.75];
-        for (a, b) in w.iter().zip(expect) {
-            assert!((a - b).abs() < 1e-15);
-        }
-    }
-
-    #[test]
-    fn outside_is_clamped() {
-        let g = paper_state_grid();
-        assert_eq!(g.weights(&[-10.0, 300.0]), g.weights(&[0.0, 220.0]));
-    }
-
-    #[test]
-    fn uneven_cells_use_their_own_width() {
-        let g = Grid::from_points(vec![vec![0.0, 1.0, 5.0]]).unwrap();
-        let (idx, w) = g.weights(&[2.0]);
-        assert_eq!(idx, vec![1, 2]);
-        assert!((w[0] - 0.75).abs() < 1e-15 && (w[1] - 0.25).abs() < 1e-15);
-    }
-
-    #[test]
-    fn rejects_bad_grids() {
-        assert_eq!(Grid::uniform(&[0.0], &[1.0], &[1]).unwrap_err().arg, "num");
-        assert_eq!(Grid::uniform(&[1.0], &[1.0], &[3]).unwrap_err().arg, "low");
-        assert_eq!(
-            Grid::uniform(&[0.0], &[f64::NAN], &[3]).unwrap_err().arg,
-            "high"
-        );
-        assert_eq!(
-            Grid::uniform(&[0.0], &[1.0, 2.0], &[3]).unwrap_err().arg,
-            "high"
-        );
-        assert_eq!(
-            Grid::from_points(vec![vec![0.0, 2.0, 1.0]])
-                .unwrap_err()
-                .arg,
-            "points"
-        );
-        assert_eq!(Grid::from_points(vec![]).unwrap_err().arg, "points");
-        assert!(Grid::from_points(vec![vec![0.0, 1.0]; MAX_AXES + 1]).is_err());
-    }
-
-    #[test]
-    fn dominant_ties_go_to_lowest_index() {
-        let g = Grid::uniform(&[0.0], &[1.0], &[2]).unwrap();
-        assert_eq!(g.dominant(&[0.5]), (0, 0.5));
-        assert_eq!(g.dominant(&[0.50001]).0, 1);
-    }
-
-    /// Grids of `axes` axes with 2-6 uneven breakpoints each, interpolated as `kind`.
-    pub(crate) fn arb_grid_of(
-        axes: std::ops::Range<usize>,
-        kind: Interpolation,
-    ) -> impl Strategy<Value = Grid> {
-        prop::collection::vec(
-            prop::collection::vec(0.01f64..3.0, 1..6).prop_map(|gaps| {
-                let mut pts = vec![-1.0];
-                for g in gaps {
-                    let last = *pts.last().unwrap();
-                    pts.push(last + g);
-                }
-                pts
-            }),
-            axes,
-        )
-        .prop_map(move |axes| {
-            Grid::from_points(axes)
-                .unwrap()
-                .with_interpolation(kind)
-                .unwrap()
-        })
-    }
-
-    /// Such a grid and a point in and around its box.
-    pub(crate) fn arb_grid_and_point_of(
-        axes: std::ops::Range<usize>,
-        kind: Interpolation,
-    ) -> impl Strategy<Value = (Grid, Vec<f64>)> {
-        arb_grid_of(axes, kind).prop_flat_map(|g| {
-            let n = g.ndim();
-            (Just(g), prop::collection::vec(-3.0f64..20.0, n))
-        })
-    }
-
-    /// Eq. (3)-(4): non-negative contribution values of vertices of the grid summing to one.
-    pub(crate) fn assert_partition_of_unity(
-        g: &Grid,
-        x: &[f64],
-    ) -> std::result::Result<(), TestCaseError> {
-        let (idx, w) = g.weights(x);
-        prop_assert_eq!(idx.len(), g.contributions());
-        prop_assert!(w.iter().all(|&v| v >= 0.0));
-        prop_assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
-        prop_assert!(idx.iter().all(|&i| i < g.len()));
-        Ok(())
-    }
-
-    /// Interpolating the vertices' coordinates returns the (clamped) input.
-    pub(crate) fn assert_linear_precision(
-        g: &Grid,
-        x: &[f64],
-    ) -> std::result::Result<(), TestCaseError> {
-        let (idx, w) = g.weights(x);
-        let mut v = vec![0.0; g.ndim()];
-        let mut sum = vec![0.0; g.ndim()];
-        for (&i, &wi) in idx.iter().zip(&w) {
-            g.vertex_into(i, &mut v);
-            for k in 0..g.ndim() {
-                sum[k] += wi * v[k];
-            }
-        }
-        let (lo, hi) = (g.low(), g.high());
-        for k in 0..g.ndim() {
-            prop_assert!((sum[k] - x[k].clamp(lo[k], hi[k])).abs() < 1e-9);
-        }
-        Ok(())
-    }
-
-    /// At vertex i the contribution is exactly e_i, and i dominates with value one.
-    pub(crate) fn assert_exact_at_vertex(
-        g: &Grid,
-        i: usize,
-    ) -> std::result::Result<(), TestCaseError> {
-        let mut v = vec![0.0; g.ndim()];
-        g.vertex_into(i, &mut v);
-        let (idx, w) = g.weights(&v);
-        for (&j, &wj) in idx.iter().zip(&w) {
-            prop_assert_eq!(wj, if j == i { 1.0 } else { 0.0 });
-        }
-        prop_assert_eq!(g.dominant(&v), (i, 1.0));
-        Ok(())
-    }
-
-    fn arb_grid() -> impl Strategy<Value = Grid> {
-        arb_grid_of(1..5, Interpolation::Multilinear)
-    }
-
-    fn arb_grid_and_point() -> impl Strategy<Value = (Grid, Vec<f64>)> {
-        arb_grid_and_point_of(1..5, Interpolation::Multilinear)
-    }
-
-    proptest! {
-        #[test]
-        fn weights_are_a_partition_of_unity((g, x) in arb_grid_and_point()) {
-            assert_partition_of_unity(&g, &x)?;
-            let (idx, _) = g.weights(&x);
-            prop_assert!(idx.windows(2).all(|p| p[0] < p[1]));
-        }
-
-        #[test]
-        fn weights_reproduce_the_input((g, x) in arb_grid_and_point()) {
-            assert_linear_precision(&g, &x)?;
-        }
-
-        #[test]
-        fn every_vertex_has_contribution_exactly_one(g in arb_grid(), pick in any::<prop::sample::Index>()) {
-            assert_exact_at_vertex(&g, pick.index(g.len()))?;
-        }
-
-        #[test]
-        fn dominant_is_the_largest_weight((g, x) in arb_grid_and_point()) {
-            let (idx, w) = g.weights(&x);
-            let (d, wd) = g.dominant(&x);
-            let best = w.iter().cloned().fold(f64::MIN, f64::max);
-            prop_assert!((wd - best).abs() < 1e-12);
-            let pos = idx.iter().position(|&i| i == d).unwrap();
-            prop_assert!((w[pos] - best).abs() < 1e-12);
-        }
-
-        #[test]
-        fn uniform_matches_explicit_points(num in prop::collection::vec(2usize..7, 1..4), x in prop::collection::vec(-0.5f64..1.5, 3)) {
-            let n = num.len();
-            let lo = vec![0.0; n];
-            let hi: Vec<f64> = (0..n).map(|k| 1.0 + k as f64).collect();
-            let g = Grid::uniform(&lo, &hi, &num).unwrap();
-            let h = Grid::from_points(g.axes().to_vec()).unwrap();
-            let (i1, w1) = g.weights(&x[..n]);
-            let (i2, w2) = h.weights(&x[..n]);
-            prop_assert_eq!(i1, i2);
-            for (a, b) in w1.iter().zip(&w2) { prop_assert!((a - b).abs() < 1e-15); }
-        }
-    }
+    strides
 }
