@@ -14,10 +14,11 @@ use super::{
 };
 use crate::input::{check_count, Layout};
 use crate::learning::continuous::ContinuousQ;
-use crate::learning::learner::{BatchArrays, Learner};
+use crate::learning::learner::Learner;
 use crate::learning::replay::{StableOptions, UntilStable};
 use crate::learning::table::QTable;
 use crate::learning::tabular::TabularQ;
+use crate::learning::transition::BatchArrays;
 
 #[doc = pydoc!("QLearner")]
 #[pyclass(name = "QLearner", module = "cvq._core", subclass, frozen)]

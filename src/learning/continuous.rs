@@ -5,9 +5,10 @@
 
 use crate::error::Result;
 use crate::learning::grid::Grid;
-use crate::learning::learner::{Acc, Learner, Scratch, Transition, Transitions};
-use crate::learning::replay::SweepCache;
+use crate::learning::learner::{Acc, Learner, Scratch};
+use crate::learning::sweep::SweepCache;
 use crate::learning::table::QTable;
+use crate::learning::transition::{Transition, Transitions};
 
 #[derive(Debug, Clone)]
 pub struct ContinuousQ {
@@ -233,7 +234,6 @@ impl ContinuousQ {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learning::learner::Transitions;
     use proptest::prelude::*;
     use rand::rngs::Xoshiro256PlusPlus;
     use rand::{RngExt, SeedableRng};
@@ -564,7 +564,7 @@ mod tests {
         assert_eq!(f1.table().q(), f2.table().q());
         // Sweeps that reuse cached contribution values equal sweeps that recompute them.
         let mut plain = paper();
-        let means = crate::learning::replay::replay_plain(&mut plain, &t, 3, Some(4));
+        let means = plain.replay(&t, 3, Some(4), None);
         let mut cached = paper();
         assert_eq!(means, cached.fit(&t, 3, Some(4)).unwrap());
         assert_eq!(plain.table().q(), cached.table().q());

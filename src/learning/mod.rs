@@ -6,6 +6,8 @@ pub mod learner;
 pub mod refine;
 pub mod replay;
 pub mod simplex;
+pub mod sweep;
 pub mod table;
 pub mod tabular;
 pub mod timing;
+pub mod transition;

@@ -5,8 +5,9 @@
 
 use crate::error::Result;
 use crate::learning::grid::Grid;
-use crate::learning::learner::{Learner, Scratch, Transition};
+use crate::learning::learner::{Learner, Scratch};
 use crate::learning::table::QTable;
+use crate::learning::transition::Transition;
 
 #[derive(Debug, Clone)]
 pub struct TabularQ {
