@@ -25,5 +25,5 @@ pub use learning::grid::{Dominant, Grid, Interpolation};
 pub use learning::learner::Learner;
 pub use learning::table::QTable;
 pub use learning::tabular::TabularQ;
-pub use learning::timing::{Reason, UpdateTiming};
+pub use learning::timing::{Reason, TimingRule, UpdateTiming};
 pub use learning::transition::{Transition, Transitions};

@@ -7,23 +7,23 @@ use pyo3::types::PyTuple;
 
 use super::grid::PyGrid;
 use super::{as_i64, Floats};
-use crate::learning::timing::{GridTiming, UpdateTiming};
+use crate::learning::timing::{TimingRule, UpdateTiming};
 
 #[doc = pydoc!("UpdateTiming")]
 #[pyclass(name = "UpdateTiming", module = "cvq._core", frozen)]
 pub struct PyUpdateTiming {
-    inner: Mutex<GridTiming>,
+    inner: Mutex<UpdateTiming>,
 }
 
 impl PyUpdateTiming {
-    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, GridTiming> {
+    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, UpdateTiming> {
         self.inner
             .lock_py_attached(py)
             .unwrap_or_else(|e| e.into_inner())
     }
 
-    fn timing<T>(&self, py: Python<'_>, f: impl FnOnce(&UpdateTiming) -> T) -> T {
-        f(self.lock(py).timing())
+    fn rule<T>(&self, py: Python<'_>, f: impl FnOnce(&TimingRule) -> T) -> T {
+        f(self.lock(py).rule())
     }
 }
 
@@ -37,7 +37,7 @@ impl PyUpdateTiming {
         hysteresis: f64,
         same_vertex: bool,
     ) -> PyResult<Self> {
-        let t = GridTiming::new(state_grid.inner.clone(), timeout, hysteresis, same_vertex)?;
+        let t = UpdateTiming::new(state_grid.inner.clone(), timeout, hysteresis, same_vertex)?;
         Ok(PyUpdateTiming {
             inner: Mutex::new(t),
         })
@@ -59,43 +59,43 @@ impl PyUpdateTiming {
     #[doc = pydoc!("UpdateTiming.reason")]
     #[getter]
     fn reason(&self, py: Python<'_>) -> Option<&'static str> {
-        self.timing(py, |t| t.last_reason().map(|r| r.as_str()))
+        self.rule(py, |t| t.last_reason().map(|r| r.as_str()))
     }
 
     #[doc = pydoc!("UpdateTiming.frames_since_update")]
     #[getter]
     fn frames_since_update(&self, py: Python<'_>) -> usize {
-        self.timing(py, |t| t.frames_since_update())
+        self.rule(py, |t| t.frames_since_update())
     }
 
     #[doc = pydoc!("UpdateTiming.dominant_vertex")]
     #[getter]
     fn dominant_vertex(&self, py: Python<'_>) -> usize {
-        self.timing(py, |t| t.dominant_vertex())
+        self.rule(py, |t| t.dominant_vertex())
     }
 
     #[doc = pydoc!("UpdateTiming.anchor_vertex")]
     #[getter]
     fn anchor_vertex(&self, py: Python<'_>) -> usize {
-        self.timing(py, |t| t.anchor_vertex())
+        self.rule(py, |t| t.anchor_vertex())
     }
 
     #[doc = pydoc!("UpdateTiming.timeout")]
     #[getter]
     fn timeout(&self, py: Python<'_>) -> usize {
-        self.timing(py, |t| t.timeout())
+        self.rule(py, |t| t.timeout())
     }
 
     #[doc = pydoc!("UpdateTiming.hysteresis")]
     #[getter]
     fn hysteresis(&self, py: Python<'_>) -> f64 {
-        self.timing(py, |t| t.hysteresis())
+        self.rule(py, |t| t.hysteresis())
     }
 
     #[doc = pydoc!("UpdateTiming.same_vertex")]
     #[getter]
     fn same_vertex(&self, py: Python<'_>) -> bool {
-        self.timing(py, |t| t.same_vertex())
+        self.rule(py, |t| t.same_vertex())
     }
 
     #[doc = pydoc!("UpdateTiming.state_grid")]
@@ -131,7 +131,7 @@ impl PyUpdateTiming {
         let py = slf.py();
         let (g, t, h, s) = {
             let l = slf.get().lock(py);
-            let t = l.timing();
+            let t = l.rule();
             (
                 l.grid().clone(),
                 t.timeout(),
@@ -145,7 +145,7 @@ impl PyUpdateTiming {
 
     fn __repr__(&self, py: Python<'_>) -> String {
         let l = self.lock(py);
-        let t = l.timing();
+        let t = l.rule();
         format!(
             "UpdateTiming(state_grid={} vertices {:?}, timeout={}, hysteresis={}, same_vertex={})",
             l.grid().len(),
