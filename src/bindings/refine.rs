@@ -10,7 +10,7 @@ use pyo3::types::PyDict;
 
 use super::grid::PyGrid;
 use super::{as_i64, Floats};
-use crate::learning::refine::{self, Cause, RefineOptions, Table};
+use crate::learning::refine::{self, Cause, RefineOptions, TableView};
 
 #[doc = pydoc!("discontinuities")]
 #[pyfunction]
@@ -22,7 +22,10 @@ fn discontinuities<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let grid = &state_grid.get().inner;
     let (q, actions) = (Floats::new(q, "q")?, Floats::new(actions, "actions")?);
-    let d = refine::discontinuities(grid, &Table::from_arrays(grid, q.view(), actions.view())?);
+    let d = refine::discontinuities(
+        grid,
+        &TableView::from_arrays(grid, q.view(), actions.view())?,
+    );
     let out = PyDict::new(py);
     out.set_item("best", as_i64(d.best).into_pyarray(py))?;
     out.set_item("gap", d.gap.into_pyarray(py))?;
@@ -58,7 +61,7 @@ fn refine_grid<'py>(
         Floats::new(data, "data")?.owned(),
     );
     let r = py.detach(|| {
-        let table = Table::from_arrays(grid, q.view(), actions.view())?;
+        let table = TableView::from_arrays(grid, q.view(), actions.view())?;
         refine::refine(
             grid,
             &table,
