@@ -80,17 +80,8 @@ impl<'a> ArrayRef<'a> {
     /// A batch of rows of `n` values, shape `(B, n)` (for `n == 1` also `(B,)`): B. Only the
     /// shape is checked: the batch's users check the values once, with everything else.
     pub fn rows(&self, arg: &str, n: usize) -> Result<usize> {
-        let b = match self.shape {
-            [b, k] if *k == n => *b,
-            [b] if n == 1 => *b,
-            s => {
-                return Err(CoreError::new(
-                    arg,
-                    format!("expected shape (B, {}), got {}", n, shape_str(s)),
-                ))
-            }
-        };
-        Ok(b)
+        self.row_count(n)
+            .ok_or_else(|| shape_error(arg, &format!("shape (B, {})", n), self.shape))
     }
 
     /// Terminal flags of a batch of `b` transitions, shape `(b,)`: each 0 or 1 (a bool array
@@ -158,6 +149,53 @@ pub fn check_count(arg: &str, v: i64) -> Result<usize> {
         .map_err(|_| CoreError::new(arg, format!("must be a whole number >= 0, got {}", v)))
 }
 
+/// The error for an array of the wrong shape, worded as every entry point words it:
+/// "expected <what was wanted>, got <the shape>".
+pub fn shape_error(arg: &str, expected: &str, shape: &[usize]) -> CoreError {
+    CoreError::new(
+        arg,
+        format!("expected {}, got {}", expected, shape_str(shape)),
+    )
+}
+
+/// Refuses a data set without a row: `rows` if there is one.
+pub fn check_nonempty(arg: &str, rows: usize) -> Result<usize> {
+    if rows == 0 {
+        return Err(CoreError::new(arg, "the data set is empty"));
+    }
+    Ok(rows)
+}
+
+/// Shapes of tables, data sets and trajectories, read the same way by every entry point.
+impl<'a> ArrayRef<'a> {
+    /// B, if the shape is `(B, n)` (for `n == 1` also `(B,)`).
+    pub fn row_count(&self, n: usize) -> Option<usize> {
+        match self.shape {
+            [b, k] if *k == n => Some(*b),
+            [b] if n == 1 => Some(*b),
+            _ => None,
+        }
+    }
+
+    /// Rows of `n` finite values, shape `(B, n)` (for `n == 1` also `(B,)`): B.
+    pub fn finite_rows(&self, arg: &str, n: usize) -> Result<usize> {
+        let b = self.rows(arg, n)?;
+        check_finite(arg, self.data)?;
+        Ok(b)
+    }
+
+    /// `(rows, columns)` of a 2-D array, if it has `rows` rows and `cols` columns; `None`
+    /// takes any number of rows, or any number of columns above zero.
+    pub fn matrix(&self, rows: Option<usize>, cols: Option<usize>) -> Option<(usize, usize)> {
+        match self.shape {
+            [r, c] if rows.is_none_or(|w| w == *r) && cols.map_or(*c >= 1, |w| w == *c) => {
+                Some((*r, *c))
+            }
+            _ => None,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -186,5 +224,32 @@ mod tests {
         assert!(ArrayRef::new(&[0.5, 1.0], &[2]).flags("t", 2).is_err());
         assert!(ArrayRef::new(&d, &[2, 2]).vector("low").is_err());
         assert_eq!(check_count("epochs", -1).unwrap_err().arg, "epochs");
+    }
+
+    #[test]
+    fn tables_rows_and_their_errors() {
+        let d = [1.0, 2.0, 3.0, 4.0];
+        let m = ArrayRef::new(&d, &[2, 2]);
+        assert_eq!(m.matrix(None, None), Some((2, 2)));
+        assert_eq!(m.matrix(Some(2), Some(2)), Some((2, 2)));
+        assert_eq!(m.matrix(Some(3), None), None);
+        assert_eq!(ArrayRef::new(&[], &[2, 0]).matrix(None, None), None);
+        assert_eq!(
+            ArrayRef::new(&[], &[2, 0]).matrix(None, Some(0)),
+            Some((2, 0))
+        );
+        assert_eq!(ArrayRef::new(&d, &[4]).matrix(None, None), None);
+        assert_eq!(
+            ArrayRef::new(&[1.0, f64::INFINITY], &[2])
+                .finite_rows("t", 1)
+                .unwrap_err()
+                .arg,
+            "t"
+        );
+        assert_eq!(
+            shape_error("q", "shape (3, 2)", &[2]).to_string(),
+            "q: expected shape (3, 2), got (2,)"
+        );
+        assert_eq!(check_nonempty("data", 0).unwrap_err().arg, "data");
     }
 }

@@ -1,15 +1,20 @@
 //! cvq: Continuous Valued Q-learning (Takahashi, Takeda and Asada, 1999).
 //!
-//! The numerical core is plain Rust that knows nothing of Python: `grid` (representative
-//! states and actions, contribution values, eq. 2-4), `table` (the Q table and its per-row
-//! argmax), `learner` (the trait both learners implement, transitions), `replay` (offline replay of a
-//! fixed data set: `fit`'s sweeps and replay until the greedy policy is stable),
-//! `continuous` (the proposed learner, eq. 5-9), `tabular` (standard Q-learning, eq. 1, the
-//! baseline), `timing` (the time to update, section 3.3) and `camera` (the robot's pinhole
-//! camera of section 4.1: sphere images, pybullet's matrices, colour segmentation); `input`
-//! checks a user's arrays and `error` is the one error type. `refine` is the authors' follow-up
-//! (the discontinuity measure, refinement of the state grid where it is large, transfer of a
-//! table to the refined grid). `bindings` exposes them to Python as `cvq._core`.
+//! The numerical core is plain Rust that knows nothing of Python, in two fields:
+//!
+//! * `learning`: the learner (representative states and contribution values, the Q table,
+//!   the proposed learner of eq. 5-9 and the tabular baseline of eq. 1, offline replay, the
+//!   time to update of section 3.3, and the authors' follow-up, refinement of the state grid).
+//! * `camera` (with `outline`): the robot's pinhole camera of section 4.1 (sphere images,
+//!   pybullet's matrices, colour segmentation).
+//!
+//! Below both, `input` reads and checks a user's arrays, for every module alike, and `error` is
+//! the one error type. `bindings` exposes the core to Python as `cvq._core`.
+//!
+//! Every module uses only modules before it in this order, so no two use each other:
+//! `error`, `input`; then `learning`'s `simplex`, `grid`, `table`, `transition`, `sweep`,
+//! `learner`, `continuous` and `tabular`, `replay`, `timing`, `refine` (its `measure` and
+//! `support`, then `rule`; `transfer`); `camera`, `outline`; last `bindings`.
 
 pub mod camera;
 pub mod error;

@@ -1215,7 +1215,7 @@ def planar_to_world(heading: float, v: _Vec2) -> tuple[float, float]:
 
 # ---------------------------------------------------------------------------------------------
 # Refining the state space where the optimal action is discontinuous (the authors' follow-ups):
-# src/refine.rs, wrapped by cvq.refinement; the method and how it was chosen: docs/refinement.md.
+# src/learning/refine/, wrapped by cvq.refinement; the method and how it was chosen: docs/refinement.md.
 # ---------------------------------------------------------------------------------------------
 
 from typing import Any

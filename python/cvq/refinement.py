@@ -7,7 +7,7 @@ has a discontinuity problem of optimal actions given a state"; estimate where th
 takes place and refine the state space there. This module is that loop over a bare learner
 (:class:`cvq.ContinuousQ` or :class:`cvq.TabularQ`) and a fixed data set; the measure, the
 refinement rule and the table transfer are the Rust core's (``cvq._core.discontinuities``,
-``refine_grid``, ``transfer_table``; their definitions are in ``src/refine.rs`` and
+``refine_grid``, ``transfer_table``; their definitions are in ``src/learning/refine/`` and
 ``docs/refinement.md``, which also records how the settings below were chosen).
 
 Example::

@@ -1,7 +1,7 @@
 //! The Python face of the core, `cvq._core`: converts arrays and errors, nothing else. The
 //! core validates every input; the docstrings come from `python/cvq/_core.pyi` (see build.rs).
 
-use numpy::ndarray::Array2;
+use numpy::ndarray::{ArrayD, IxDyn};
 use numpy::{AllowTypeChange, IntoPyArray, PyArrayLikeDyn, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -140,6 +140,18 @@ pub fn array_field<'py>(state: &Bound<'py, PyDict>, key: &str) -> PyResult<Float
 /// Batches at least this long are computed with the interpreter detached.
 pub const DETACH_AT: usize = 256;
 
+/// `data` (C order) as a numpy array of `shape`.
+pub fn array_out<'py, T: numpy::Element>(
+    py: Python<'py>,
+    data: Vec<T>,
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyAny>> {
+    ArrayD::from_shape_vec(IxDyn(shape), data)
+        .map_err(|e| PyValueError::new_err(e.to_string()))?
+        .into_pyarray(py)
+        .into_bound_py_any(py)
+}
+
 /// Rows of `width` values: `(width,)` for one point, `(B, width)` for a batch.
 pub fn rows_out<'py, T: numpy::Element>(
     py: Python<'py>,
@@ -149,10 +161,7 @@ pub fn rows_out<'py, T: numpy::Element>(
 ) -> PyResult<Bound<'py, PyAny>> {
     match layout {
         Layout::One => data.into_pyarray(py).into_bound_py_any(py),
-        Layout::Batch(b) => Array2::from_shape_vec((b, width), data)
-            .map_err(|e| PyValueError::new_err(e.to_string()))?
-            .into_pyarray(py)
-            .into_bound_py_any(py),
+        Layout::Batch(b) => array_out(py, data, &[b, width]),
     }
 }
 

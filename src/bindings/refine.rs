@@ -2,14 +2,12 @@
 //! `check_refinement`: conversions of arrays and errors only, the method lives in
 //! `crate::learning::refine`. The docstrings come from `python/cvq/_core.pyi`.
 
-use numpy::ndarray::{Array2, ArrayD, IxDyn};
 use numpy::IntoPyArray;
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::grid::PyGrid;
-use super::{as_i64, Floats};
+use super::{array_out, as_i64, Floats};
 use crate::learning::refine::{self, Cause, RefineOptions, TableView};
 
 #[doc = pydoc!("discontinuities")]
@@ -109,10 +107,7 @@ fn transfer_table<'py>(
     let (old, new) = (&old_grid.get().inner, &new_grid.get().inner);
     let q = Floats::new(q, "q")?;
     let (table, m) = refine::transfer_array(old, q.view(), new)?;
-    Ok(Array2::from_shape_vec((new.len(), m), table)
-        .map_err(|e| PyValueError::new_err(e.to_string()))?
-        .into_pyarray(py)
-        .into_any())
+    array_out(py, table, &[new.len(), m])
 }
 
 #[doc = pydoc!("cell_counts")]
@@ -126,10 +121,7 @@ fn cell_counts<'py>(
     let data = Floats::new(data, "data")?;
     let counts = refine::cell_counts(grid, refine::data_from_array(grid, data.view())?)?;
     let cells: Vec<usize> = grid.shape().iter().map(|s| s - 1).collect();
-    Ok(ArrayD::from_shape_vec(IxDyn(&cells), as_i64(counts))
-        .map_err(|e| PyValueError::new_err(e.to_string()))?
-        .into_pyarray(py)
-        .into_any())
+    array_out(py, as_i64(counts), &cells)
 }
 
 #[doc = pydoc!("check_refinement")]

@@ -1,4 +1,21 @@
-//! The learner: Continuous Valued Q-learning and its baseline.
+//! The learner: Continuous Valued Q-learning (Takahashi, Takeda and Asada, 1999) and the
+//! baseline it is compared with, as plain Rust over slices.
+//!
+//! * `simplex`: the Kuhn simplex's contribution values, a leaf the grid uses.
+//! * `grid`: representative states and actions, and the contribution values of an input
+//!   (section 3.1, eq. 2-4).
+//! * `table`: the Q table and the greedy representative action of every row.
+//! * `transition`: experiences (x, u, r, x', terminal), one or a batch, checked against a table.
+//! * `sweep`: what a sweep of offline replay reads: its order and the cached contribution values.
+//! * `learner`: the trait both learners implement, with its checked single and batch forms.
+//! * `continuous`: the proposed learner (section 3.2, eq. 5-9).
+//! * `tabular`: standard Q-learning on the nearest representative states (eq. 1).
+//! * `replay`: replay of a fixed data set until the greedy policy is stable.
+//! * `timing`: the time to update (section 3.3).
+//! * `refine`: refinement of the state grid where the optimal action is discontinuous (the
+//!   authors' follow-up): the measure, the data's support, the rule, and transfer of a table.
+//!
+//! Each file uses only the files listed before it.
 
 pub mod continuous;
 pub mod grid;

@@ -4,6 +4,7 @@
 //! data set, `SweepCache`) computed once.
 
 use crate::error::{CoreError, Result};
+use crate::input::check_nonempty;
 use crate::learning::learner::Learner;
 use crate::learning::sweep::SweepCache;
 use crate::learning::transition::Transitions;
@@ -91,9 +92,7 @@ impl<'t> UntilStable<'t> {
         opts: StableOptions,
     ) -> Result<Self> {
         opts.check()?;
-        if t.check(l.table())? == 0 {
-            return Err(CoreError::new("x", "the data set is empty"));
-        }
+        check_nonempty("x", t.check(l.table())?)?;
         let table = l.table();
         let cache = if opts.max_sweeps >= 2 {
             l.sweep_cache(&t)

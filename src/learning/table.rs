@@ -4,7 +4,7 @@
 //! action costs the rows it reads, not N x M), and the hyper-parameters alpha and gamma.
 
 use crate::error::{CoreError, Result};
-use crate::input::{check_finite, shape_str, ArrayRef};
+use crate::input::{check_finite, shape_error, ArrayRef};
 use crate::learning::grid::Grid;
 
 #[derive(Debug, Clone)]
@@ -135,18 +135,10 @@ impl QTable {
 
     /// Replaces the whole table from a user's (N, M) array; nothing changes if it is rejected.
     pub fn set_q_array(&mut self, values: ArrayRef) -> Result<()> {
-        let want = [self.state.len(), self.width()];
-        if values.shape != want {
-            return Err(CoreError::new(
-                "q",
-                format!(
-                    "expected shape ({}, {}), got {}",
-                    want[0],
-                    want[1],
-                    shape_str(values.shape)
-                ),
-            ));
-        }
+        let (rows, cols) = (self.state.len(), self.width());
+        values.matrix(Some(rows), Some(cols)).ok_or_else(|| {
+            shape_error("q", &format!("shape ({}, {})", rows, cols), values.shape)
+        })?;
         self.set_q(values.data)
     }
 

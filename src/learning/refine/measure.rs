@@ -9,7 +9,7 @@
 //! row is nearly flat (undecided) pulls the crossing towards itself.
 
 use crate::error::{CoreError, Result};
-use crate::input::{check_finite, check_rows, shape_str, ArrayRef};
+use crate::input::{check_finite, check_rows, shape_error, ArrayRef};
 use crate::learning::grid::{strides_of, Grid};
 
 /// A learned table as the measure reads it, borrowed (unlike the learners' own `QTable`): Q
@@ -57,27 +57,18 @@ impl<'a> TableView<'a> {
 
     /// The same from a user's arrays: `q` of shape (N, M), `actions` of shape (M, m).
     pub fn from_arrays(grid: &Grid, q: ArrayRef<'a>, actions: ArrayRef<'a>) -> Result<Self> {
-        let dim = match actions.shape {
-            [_, m] if *m >= 1 => *m,
-            s => {
-                return Err(CoreError::new(
-                    "actions",
-                    format!("expected shape (M, m), got {}", shape_str(s)),
-                ))
-            }
-        };
-        match q.shape {
-            [_, c] if *c == actions.shape[0] => TableView::new(grid, q.data, actions.data, dim),
-            s => Err(CoreError::new(
-                "q",
-                format!(
-                    "expected shape ({}, {}) (representative states, representative actions), got {}",
-                    grid.len(),
-                    actions.shape[0],
-                    shape_str(s)
-                ),
-            )),
-        }
+        let (count, dim) = actions
+            .matrix(None, None)
+            .ok_or_else(|| shape_error("actions", "shape (M, m)", actions.shape))?;
+        q.matrix(None, Some(count)).ok_or_else(|| {
+            let want = format!(
+                "shape ({}, {}) (representative states, representative actions)",
+                grid.len(),
+                count
+            );
+            shape_error("q", &want, q.shape)
+        })?;
+        TableView::new(grid, q.data, actions.data, dim)
     }
 
     /// Number of representative actions, M.

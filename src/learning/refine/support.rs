@@ -14,7 +14,7 @@
 //! least `min_experiences` in each part. A supported cell is never made thin.
 
 use crate::error::{CoreError, Result};
-use crate::input::{check_finite, check_rows, shape_str, ArrayRef};
+use crate::input::{check_finite, check_nonempty, check_rows, shape_error, ArrayRef};
 use crate::learning::grid::{interval, strides_of, Grid};
 
 /// Checks the start states of a data set against `grid`: at least one row of n finite values.
@@ -30,9 +30,7 @@ pub fn check_data(grid: &Grid, data: &[f64]) -> Result<usize> {
             ),
         )
     })?;
-    if k == 0 {
-        return Err(CoreError::new("data", "the data set is empty"));
-    }
+    check_nonempty("data", k)?;
     check_finite("data", data)?;
     Ok(k)
 }
@@ -40,21 +38,13 @@ pub fn check_data(grid: &Grid, data: &[f64]) -> Result<usize> {
 /// The start states of a user's data set: shape (K, n), or (K,) when n == 1.
 pub fn data_from_array<'a>(grid: &Grid, data: ArrayRef<'a>) -> Result<&'a [f64]> {
     let n = grid.ndim();
-    match data.shape {
-        [_, k] if *k == n => {}
-        [_] if n == 1 => {}
-        s => {
-            return Err(CoreError::new(
-                "data",
-                format!(
-                    "expected start states of shape (K, {}) for a {}-axis state grid, got {}",
-                    n,
-                    n,
-                    shape_str(s)
-                ),
-            ))
-        }
-    }
+    data.row_count(n).ok_or_else(|| {
+        let want = format!(
+            "start states of shape (K, {}) for a {}-axis state grid",
+            n, n
+        );
+        shape_error("data", &want, data.shape)
+    })?;
     check_data(grid, data.data)?;
     Ok(data.data)
 }

@@ -2,7 +2,7 @@
 //! restarts.
 
 use crate::error::{CoreError, Result};
-use crate::input::{check_finite, shape_str, ArrayRef};
+use crate::input::{check_finite, shape_error, ArrayRef};
 use crate::learning::grid::Grid;
 
 /// Eq. (5) at every vertex of `new`: Q'(i', j) = sum_i w_i(x^{i'}) Q_ij, the representative
@@ -50,15 +50,12 @@ pub fn transfer(old: &Grid, q: &[f64], new: &Grid) -> Result<Vec<f64>> {
 
 /// [`transfer`] from a user's (N, M) array: the new table and M.
 pub fn transfer_array(old: &Grid, q: ArrayRef, new: &Grid) -> Result<(Vec<f64>, usize)> {
-    match q.shape {
-        [r, c] if *r == old.len() && *c >= 1 => Ok((transfer(old, q.data, new)?, *c)),
-        s => Err(CoreError::new(
-            "q",
-            format!(
-                "expected shape ({}, M) (one row per representative state), got {}",
-                old.len(),
-                shape_str(s)
-            ),
-        )),
-    }
+    let (_, m) = q.matrix(Some(old.len()), None).ok_or_else(|| {
+        let want = format!(
+            "shape ({}, M) (one row per representative state)",
+            old.len()
+        );
+        shape_error("q", &want, q.shape)
+    })?;
+    Ok((transfer(old, q.data, new)?, m))
 }

@@ -62,7 +62,7 @@
 //! [`TimingRule::reset`] would and fires only if `terminal` is set.
 
 use crate::error::{CoreError, Result};
-use crate::input::{check_count, check_finite, ArrayRef};
+use crate::input::{check_count, ArrayRef};
 pub use crate::learning::grid::Dominant;
 use crate::learning::grid::Grid;
 
@@ -318,8 +318,7 @@ impl UpdateTiming {
     /// [`TimingRule::fire_times`] of a checked (T, n) trajectory.
     pub fn fire_times(&self, trajectory: ArrayRef) -> Result<Vec<usize>> {
         let n = self.grid.ndim();
-        trajectory.rows("trajectory", n)?;
-        check_finite("trajectory", trajectory.data)?;
+        trajectory.finite_rows("trajectory", n)?;
         Ok(self.rule.fire_times(&self.grid, trajectory.data, n))
     }
 }
