@@ -49,7 +49,7 @@ pub fn grid_from_state(state: &Bound<'_, PyDict>, prefix: &str) -> PyResult<Grid
         .map_err(|_| damaged(&flag, "a bool", &v))?;
     let kind = key(prefix, "interpolation");
     let interpolation = match state.get_item(&kind)? {
-        None => Interpolation::Multilinear, // written before 0.3
+        None => Interpolation::Multilinear, // a state without the field holds a multilinear grid
         Some(v) => {
             let name: String = v
                 .extract()

@@ -219,7 +219,8 @@ mod tests {
         }
     }
 
-    /// The loop the Python package ran before: `fit(epochs=1, shuffle=seed + k)` per sweep.
+    /// What replay until stable must equal: `fit(epochs=1, shuffle=seed + k)` per sweep, and the
+    /// comparison of the greedy snapshots in between.
     fn python_loop<L: Learner>(l: &mut L, t: &Transitions, o: StableOptions) -> Stability {
         let mut prev = l.table().best().to_vec();
         let (mut td, mut changed, mut stable, mut converged) = (vec![], vec![], 0, false);
