@@ -150,7 +150,7 @@ pub fn check_count(arg: &str, v: i64) -> Result<usize> {
 }
 
 /// The error for an array of the wrong shape, worded as every entry point words it:
-/// "expected <what was wanted>, got <the shape>".
+/// `expected {what was wanted}, got {the shape}`.
 pub fn shape_error(arg: &str, expected: &str, shape: &[usize]) -> CoreError {
     CoreError::new(
         arg,

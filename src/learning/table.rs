@@ -178,7 +178,7 @@ impl QTable {
 
     /// Moves every Q_ij of a block of rows and columns toward one `target`, each a fraction
     /// `alpha * row_w[i] * col_w[j]` of the way, then repairs the argmax of each row once.
-    /// Returns sum_i row_w[i] sum_j col_w[j] Q_ij from before the move: for contribution values
+    /// Returns `sum_i row_w[i] sum_j col_w[j] Q_ij` from before the move: for contribution values
     /// that is Q(x, u) of eq. (5), read in the same pass.
     #[allow(clippy::too_many_arguments)]
     pub fn relax_block(

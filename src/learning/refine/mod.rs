@@ -13,7 +13,7 @@
 //! of theirs is public; the measure and the rule are ours, documented in these files and in
 //! `docs/refinement.md` (which also records how they were chosen).
 //!
-//! Four pieces, on plain slices and [`Grid`]:
+//! Four pieces, on plain slices and [`Grid`](crate::learning::grid::Grid):
 //!
 //! * `measure`: [`discontinuities`]. For every pair of neighbouring representative states
 //!   (one step apart on one axis; an *edge* of the grid) it reports how far apart their greedy
