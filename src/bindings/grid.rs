@@ -4,7 +4,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple, PyType};
 
 use super::{array_field, as_i64, damaged, field, rows_out, scalars_out, Floats};
-use crate::grid::{Grid, Interpolation};
+use crate::learning::grid::{Grid, Interpolation};
 
 fn key(prefix: &str, name: &str) -> String {
     if prefix.is_empty() {
@@ -49,7 +49,7 @@ pub fn grid_from_state(state: &Bound<'_, PyDict>, prefix: &str) -> PyResult<Grid
         .map_err(|_| damaged(&flag, "a bool", &v))?;
     let kind = key(prefix, "interpolation");
     let interpolation = match state.get_item(&kind)? {
-        None => Interpolation::Multilinear, // written before 0.3
+        None => Interpolation::Multilinear, // a state without the field holds a multilinear grid
         Some(v) => {
             let name: String = v
                 .extract()

@@ -1,16 +1,14 @@
 //! `cvq._core.discontinuities`, `refine_grid`, `transfer_table`, `cell_counts` and
 //! `check_refinement`: conversions of arrays and errors only, the method lives in
-//! `crate::refine`. The docstrings come from `python/cvq/_core.pyi`.
+//! `crate::learning::refine`. The docstrings come from `python/cvq/_core.pyi`.
 
-use numpy::ndarray::{Array2, ArrayD, IxDyn};
 use numpy::IntoPyArray;
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use super::grid::PyGrid;
-use super::{as_i64, Floats};
-use crate::refine::{self, Cause, RefineOptions, Table};
+use super::{array_out, as_i64, Floats};
+use crate::learning::refine::{self, Cause, RefineOptions, TableView};
 
 #[doc = pydoc!("discontinuities")]
 #[pyfunction]
@@ -22,7 +20,10 @@ fn discontinuities<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let grid = &state_grid.get().inner;
     let (q, actions) = (Floats::new(q, "q")?, Floats::new(actions, "actions")?);
-    let d = refine::discontinuities(grid, &Table::from_arrays(grid, q.view(), actions.view())?);
+    let d = refine::discontinuities(
+        grid,
+        &TableView::from_arrays(grid, q.view(), actions.view())?,
+    );
     let out = PyDict::new(py);
     out.set_item("best", as_i64(d.best).into_pyarray(py))?;
     out.set_item("gap", d.gap.into_pyarray(py))?;
@@ -58,7 +59,7 @@ fn refine_grid<'py>(
         Floats::new(data, "data")?.owned(),
     );
     let r = py.detach(|| {
-        let table = Table::from_arrays(grid, q.view(), actions.view())?;
+        let table = TableView::from_arrays(grid, q.view(), actions.view())?;
         refine::refine(
             grid,
             &table,
@@ -106,10 +107,7 @@ fn transfer_table<'py>(
     let (old, new) = (&old_grid.get().inner, &new_grid.get().inner);
     let q = Floats::new(q, "q")?;
     let (table, m) = refine::transfer_array(old, q.view(), new)?;
-    Ok(Array2::from_shape_vec((new.len(), m), table)
-        .map_err(|e| PyValueError::new_err(e.to_string()))?
-        .into_pyarray(py)
-        .into_any())
+    array_out(py, table, &[new.len(), m])
 }
 
 #[doc = pydoc!("cell_counts")]
@@ -123,10 +121,7 @@ fn cell_counts<'py>(
     let data = Floats::new(data, "data")?;
     let counts = refine::cell_counts(grid, refine::data_from_array(grid, data.view())?)?;
     let cells: Vec<usize> = grid.shape().iter().map(|s| s - 1).collect();
-    Ok(ArrayD::from_shape_vec(IxDyn(&cells), as_i64(counts))
-        .map_err(|e| PyValueError::new_err(e.to_string()))?
-        .into_pyarray(py)
-        .into_any())
+    array_out(py, as_i64(counts), &cells)
 }
 
 #[doc = pydoc!("check_refinement")]

@@ -4,10 +4,11 @@
 //! contribute to it. All sums run over the 2^n x 2^m non-zero contributions only.
 
 use crate::error::Result;
-use crate::grid::Grid;
-use crate::learner::{Acc, Learner, Scratch, Transition, Transitions};
-use crate::replay::SweepCache;
-use crate::table::QTable;
+use crate::learning::grid::Grid;
+use crate::learning::learner::{Acc, Learner, Scratch};
+use crate::learning::sweep::SweepCache;
+use crate::learning::table::QTable;
+use crate::learning::transition::{Transition, Transitions};
 
 #[derive(Debug, Clone)]
 pub struct ContinuousQ {
@@ -233,7 +234,6 @@ impl ContinuousQ {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learner::Transitions;
     use proptest::prelude::*;
     use rand::rngs::Xoshiro256PlusPlus;
     use rand::{RngExt, SeedableRng};
@@ -454,7 +454,7 @@ mod tests {
         );
         assert!(set
             .clone()
-            .with_interpolation(crate::grid::Interpolation::Simplex)
+            .with_interpolation(crate::learning::grid::Interpolation::Simplex)
             .is_err());
         assert_eq!(Grid::discrete(0).unwrap_err().arg, "n");
         assert_eq!(set.weights(&[2.0]), (vec![2], vec![1.0]));
@@ -564,7 +564,7 @@ mod tests {
         assert_eq!(f1.table().q(), f2.table().q());
         // Sweeps that reuse cached contribution values equal sweeps that recompute them.
         let mut plain = paper();
-        let means = crate::replay::replay_plain(&mut plain, &t, 3, Some(4));
+        let means = plain.replay(&t, 3, Some(4), None);
         let mut cached = paper();
         assert_eq!(means, cached.fit(&t, 3, Some(4)).unwrap());
         assert_eq!(plain.table().q(), cached.table().q());

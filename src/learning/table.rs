@@ -4,8 +4,8 @@
 //! action costs the rows it reads, not N x M), and the hyper-parameters alpha and gamma.
 
 use crate::error::{CoreError, Result};
-use crate::grid::Grid;
-use crate::input::{check_finite, shape_str, ArrayRef};
+use crate::input::{check_finite, shape_error, ArrayRef};
+use crate::learning::grid::Grid;
 
 #[derive(Debug, Clone)]
 pub struct QTable {
@@ -135,18 +135,10 @@ impl QTable {
 
     /// Replaces the whole table from a user's (N, M) array; nothing changes if it is rejected.
     pub fn set_q_array(&mut self, values: ArrayRef) -> Result<()> {
-        let want = [self.state.len(), self.width()];
-        if values.shape != want {
-            return Err(CoreError::new(
-                "q",
-                format!(
-                    "expected shape ({}, {}), got {}",
-                    want[0],
-                    want[1],
-                    shape_str(values.shape)
-                ),
-            ));
-        }
+        let (rows, cols) = (self.state.len(), self.width());
+        values.matrix(Some(rows), Some(cols)).ok_or_else(|| {
+            shape_error("q", &format!("shape ({}, {})", rows, cols), values.shape)
+        })?;
         self.set_q(values.data)
     }
 
@@ -186,7 +178,7 @@ impl QTable {
 
     /// Moves every Q_ij of a block of rows and columns toward one `target`, each a fraction
     /// `alpha * row_w[i] * col_w[j]` of the way, then repairs the argmax of each row once.
-    /// Returns sum_i row_w[i] sum_j col_w[j] Q_ij from before the move: for contribution values
+    /// Returns `sum_i row_w[i] sum_j col_w[j] Q_ij` from before the move: for contribution values
     /// that is Q(x, u) of eq. (5), read in the same pass.
     #[allow(clippy::too_many_arguments)]
     pub fn relax_block(

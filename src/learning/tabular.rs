@@ -4,9 +4,10 @@
 //! action of argmax_j Q_sj.
 
 use crate::error::Result;
-use crate::grid::Grid;
-use crate::learner::{Learner, Scratch, Transition};
-use crate::table::QTable;
+use crate::learning::grid::Grid;
+use crate::learning::learner::{Learner, Scratch};
+use crate::learning::table::QTable;
+use crate::learning::transition::Transition;
 
 #[derive(Debug, Clone)]
 pub struct TabularQ {
