@@ -172,3 +172,50 @@ def test_tags_and_versions_must_agree(tmp_path):
     np.savez(tmp_path / "mixed.npz", **z)
     with pytest.raises(ValueError, match="'cvq-dataset' and format version 2 do not go together"):
         cvq.load(tmp_path / "mixed.npz")
+
+
+# -- damaged files: every failure to read is the library's ValueError -------------------------
+def _small_objects():
+    learner = cvq.ContinuousQ(cvq.Grid([0, 0], [1, 1], 3), cvq.Grid([-1], [1], 3))
+    learner.q = np.random.default_rng(0).normal(size=learner.q.shape)
+    agent = Agent(spaces.Box(0, 1, (2,), np.float32), spaces.Box(-1, 1, (1,), np.float32), state_num=3,
+                  action_num=3, seed=2)
+    agent.learner.q = np.random.default_rng(1).normal(size=agent.q.shape)
+    data = Dataset(np.zeros((3, 2)), np.ones((3, 1)), [0, 1, 0], np.zeros((3, 2)), [False, True, False],
+                   [0, 0, 1], {"seed": 3})
+    return {"learner": learner, "agent": agent, "dataset": data}
+
+
+def _same_state(a, b) -> bool:
+    sa, sb = a.__getstate__(), b.__getstate__()
+    return type(a) is type(b) and sa.keys() == sb.keys() and all(
+        np.array_equal(np.asarray(sa[k]), np.asarray(sb[k])) for k in sa)
+
+
+@pytest.mark.parametrize("flips", [250, pytest.param(2000, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("what", ["learner", "agent", "dataset"])
+def test_flipped_bits_raise_the_librarys_error_or_load_the_same_object(tmp_path, what, flips):
+    """A seeded sample of single-bit flips over the whole file: each load raises
+    cvq.ArgumentError (a ValueError) naming the file with the cause chained, or gives back an
+    object equal to the saved one (a flip in a field the reader ignores); nothing else."""
+    obj = _small_objects()[what]
+    raw = bytearray(cvq.save(obj, tmp_path / "orig").read_bytes())
+    rng = np.random.default_rng(22)
+    n = min(flips, 8 * len(raw))
+    flips = rng.choice(8 * len(raw), size=n, replace=False)
+    damaged = tmp_path / "damaged.npz"
+    raised = same = 0
+    for bit in flips:
+        data = bytearray(raw)
+        data[bit // 8] ^= 1 << (bit % 8)
+        damaged.write_bytes(bytes(data))
+        try:
+            back = cvq.load(damaged)
+        except cvq.ArgumentError as e:
+            assert e.arg == "path" and str(damaged) in str(e), (bit, e)
+            assert e.__cause__ is not None or "holds a" in str(e), (bit, e)
+            raised += 1
+            continue
+        assert _same_state(back, obj), f"bit {bit}: a damaged file loaded as a different {what}"
+        same += 1
+    assert raised + same == n and raised > n // 2

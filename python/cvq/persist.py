@@ -30,13 +30,13 @@ import io
 import json
 import os
 import secrets
-import zipfile
 from pathlib import Path
 from typing import Any, Callable, Dict, Optional, Union
 
 import numpy as np
 
 from cvq import _core
+from cvq.errors import argument_error
 
 __all__ = ["save", "load", "register", "write_atomic", "VERSION", "PathLike"]
 
@@ -158,8 +158,10 @@ def load(path: PathLike, expect: Optional[type] = None) -> Any:
     """Read what :func:`save` wrote: a learner, an agent or a data set, whichever the file holds.
 
     ``expect`` (a class, e.g. ``cvq.ContinuousQ`` or ``cvq.Agent``) makes any other content an
-    error. Raises ``FileNotFoundError`` if there is no file, and ``ValueError`` (naming the
-    file and what is wrong) if it is not a cvq file, is damaged, or holds something else. A
+    error. Raises ``FileNotFoundError`` if there is no file, and :class:`cvq.ArgumentError` (a
+    ``ValueError`` whose ``arg`` is ``"path"``, naming the file and what is wrong, the error that
+    reading met chained as its ``__cause__``) for any file that is not a cvq file, is damaged
+    (whatever zipfile, zlib or numpy make of it), cannot be read, or holds something else. A
     path without suffix that names no file is read with ``.npz`` added, as :func:`save` wrote it.
     """
     where = os.fspath(path)
@@ -175,10 +177,11 @@ def load(path: PathLike, expect: Optional[type] = None) -> Any:
         # a subclass of the expected class is rebuilt as that subclass
         reader = expect.from_state if expected == fmt else _READERS[fmt]  # type: ignore[union-attr]
         obj = reader(state)
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError, TypeError, KeyError) as e:
-        raise ValueError(f"path: {where!r} is not a {what} file, or is damaged: {e}") from None
+    except Exception as e:  # a damaged archive fails in zipfile, zlib, numpy's header parser or a reader
+        cause = f"{type(e).__name__}: {e}" if not isinstance(e, ValueError) else str(e)
+        raise argument_error("path", f"{where!r} is not a {what} file, or is damaged ({cause})") from e
     if expect is not None and not isinstance(obj, expect):
-        raise ValueError(f"path: {where!r} holds a {type(obj).__name__}; expected {expect.__name__}")
+        raise argument_error("path", f"{where!r} holds a {type(obj).__name__}; expected {expect.__name__}")
     return obj
 
 
