@@ -1,4 +1,5 @@
 """cvq.Agent and cvq.data: grids from spaces, acting, online and offline learning, files."""
+import copy
 import numpy as np
 import pytest
 
@@ -441,3 +442,39 @@ def test_rollout_resets_only_when_asked_and_holds_actions_per_interval(autoreset
         assert got[2].closed[0][1][4] is True and got[2].closed[0][2] == "terminal"
     else:
         assert all(s.closed == [] for s in got)
+
+
+# -- observe checks its arguments when called -------------------------------------------------
+def _observed(steps: int = 3):
+    a = Agent(OBS, ACT, seed=3, timing=True)
+    a.learner.q = np.random.default_rng(4).normal(size=a.q.shape)
+    xs = [np.array([20.0 + 2 * k, 110.0]) for k in range(12)]
+    for k in range(steps):  # an update interval left open, its action held
+        a.observe(xs[k], a.act(xs[k], explore=True), 0.5, xs[k + 1], False)
+    return a, xs
+
+
+@pytest.mark.parametrize("arg, call", [
+    ("reward", lambda a, x0, x1, u: a.observe(x0, u, float("nan"), x1, False)),
+    ("reward", lambda a, x0, x1, u: a.observe(x0, u, np.inf, x1, False)),
+    ("reward", lambda a, x0, x1, u: a.observe(x0, u, [1.0, 2.0], x1, False)),
+    ("action", lambda a, x0, x1, u: a.observe(x0, np.zeros(3), 0.0, x1, False)),
+    ("action", lambda a, x0, x1, u: a.observe(x0, np.array([np.nan, 0.0]), 0.0, x1, False)),
+    ("obs", lambda a, x0, x1, u: a.observe(np.zeros(3), u, 0.0, x1, False)),
+    ("obs", lambda a, x0, x1, u: a.observe(np.array([np.nan, 1.0]), u, 0.0, x1, False)),
+    ("next_obs", lambda a, x0, x1, u: a.observe(x0, u, 0.0, np.zeros((2, 2)), False)),
+    ("next_obs", lambda a, x0, x1, u: a.observe(x0, u, 0.0, [1.0, np.inf], False)),
+])
+def test_observe_refuses_bad_arguments_at_once_and_loses_nothing(arg, call):
+    a, xs = _observed()
+    twin = copy.deepcopy(a)  # the same agent, never given the bad call
+    held = a.act(xs[3], explore=True)
+    with pytest.raises(cvq.ArgumentError, match=rf"^{arg}: ") as e:
+        call(a, xs[3], xs[4], held)
+    assert e.value.arg == arg
+    np.testing.assert_array_equal(a.act(xs[3], explore=True), held)  # the held action is still the good one
+    for k in range(3, 11):  # and it learns on exactly as the twin does
+        ta = a.observe(xs[k], a.act(xs[k], explore=True), 1.0, xs[k + 1], k == 10)
+        tb = twin.observe(xs[k], twin.act(xs[k], explore=True), 1.0, xs[k + 1], k == 10)
+        assert ta == tb
+    np.testing.assert_array_equal(a.q, twin.q)

@@ -161,7 +161,7 @@ def test_held_action_is_the_env_action():
 @pytest.mark.parametrize("bad", [3, -2, 0.5, "1", None, np.array([0, 1]), True])
 def test_observe_refuses_actions_outside_the_space_and_records_nothing(bad):
     a = Agent(Chain(), state_num=9, seed=0, timing=False)
-    with pytest.raises(ValueError, match=r"observe: action: expected one action of Discrete\(3, start=-1\)"):
+    with pytest.raises(ValueError, match=r"^action: expected one action of Discrete\(3, start=-1\)"):
         a.observe([0.1], bad, 1.0, [0.2], False)
     assert not np.any(a.q) and not a._segmenter.holding
     assert a.observe([0.1], np.int64(1), 1.0, [0.2], True) is not None and np.any(a.q)

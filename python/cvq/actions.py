@@ -15,6 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from cvq import _core
+from cvq.errors import argument_error, finite_row
 from cvq.replay import arrays
 
 __all__ = ["ActionSet", "is_discrete_space", "discrete_space_action_set"]
@@ -73,21 +74,21 @@ class ActionSet:
             return np.asarray(int(np.rint(action[0])) + self.start, dtype=np.int64)
         return action.astype(dtype)
 
-    def from_env(self, action: Any, where: str) -> Any:
-        """One env action as the library's: a Discrete space's (an int, a 0-d or a 1-element
-        array) as its index ``(1,)`` float64, checked (ValueError naming ``where``); a Box's
-        unchanged (the learner checks it)."""
+    def from_env(self, action: Any, arg: str = "action") -> np.ndarray:
+        """One env action as the library's ``(m,)`` float64 row, checked (:class:`cvq.ArgumentError`
+        naming ``arg``): a Discrete space's (an int, a 0-d or a 1-element array) as its index, a
+        Box's as ``m`` finite numbers (outside the box is allowed: the grid clamps it)."""
         if not self.discrete:
-            return action
+            return finite_row(action, int(self.grid.ndim), arg)
         arr = np.asarray(action)
         n = len(self.grid)
         ok = arr.size == 1 and (np.issubdtype(arr.dtype, np.integer) or (
             np.issubdtype(arr.dtype, np.floating) and float(arr.reshape(-1)[0]).is_integer()))
         index = int(arr.reshape(-1)[0]) - self.start if ok else -1
         if not 0 <= index < n:
-            raise ValueError(f"{where}: expected one action of Discrete({n}"
-                             f"{f', start={self.start}' if self.start else ''}), a whole number in "
-                             f"[{self.start}, {self.start + n}), got {action!r}")
+            raise argument_error(arg, f"expected one action of Discrete({n}"
+                                      f"{f', start={self.start}' if self.start else ''}), a whole number in "
+                                      f"[{self.start}, {self.start + n}), got {action!r}")
         return np.array([float(index)])
 
     def learner_data(self, data: Any) -> Any:

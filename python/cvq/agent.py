@@ -40,6 +40,7 @@ from cvq import _core, persist
 from cvq import refinement
 from cvq.actions import ActionSet, discrete_space_action_set, is_discrete_space
 from cvq.data import box_bounds, np_random
+from cvq.errors import finite_number, finite_row
 from cvq.replay import anneal, fit_until_stable
 from cvq.sb3 import SB3Protocol
 from cvq.timing import TimingSpec
@@ -302,10 +303,18 @@ class Agent(SB3Protocol):
         timeout, or the episode's end). Without, every step is an experience.
         A ``truncated`` step ends the interval without marking it terminal (the learner
         bootstraps). Returns the TD error of the update, or None when no update happened.
-        With a Discrete action space ``action`` is the env's action (an int; ValueError, with
-        nothing recorded, for one outside the space).
+        With a Discrete action space ``action`` is the env's action (an int).
+
+        Every argument is checked before anything is recorded: an observation that is not ``n``
+        finite numbers, an action that is not ``m`` finite numbers (or not an action of the
+        Discrete space), or a reward that is not one finite number is a :class:`cvq.ArgumentError`
+        naming it (``obs``, ``next_obs``, ``action``, ``reward``; TypeError for a value that is
+        not numeric), and the agent is unchanged: the open interval, its held action and the table.
         """
-        action = self._actions.from_env(action, "observe: action")
+        n = int(self.state_grid.ndim)
+        obs, next_obs = finite_row(obs, n, "obs"), finite_row(next_obs, n, "next_obs")
+        action = self._actions.from_env(action, "action")
+        reward = finite_number(reward, "reward")
         exp = self._segmenter.step(obs, action, reward, next_obs, terminated, truncated)
         return None if exp is None else float(self.learner.update(*exp))  # eq. (9) / (1)
 
