@@ -319,6 +319,22 @@ def test_cli_version():
     assert p.returncode == 0 and p.stdout.strip() == f"cvq {cvq.__version__}"
 
 
+def test_the_version_is_in_one_place():
+    """cvq.__version__, the installed package's metadata, Cargo.toml (the one source) and the
+    CHANGELOG's latest release all say the same version."""
+    import importlib.metadata
+    import re
+
+    import cvq
+
+    root = Path(__file__).resolve().parent.parent
+    cargo = re.search(r'^version = "([^"]+)"', (root / "Cargo.toml").read_text(), re.M).group(1)
+    release = re.search(r"^## (\S+)", (root / "CHANGELOG.md").read_text(), re.M).group(1)
+    assert cvq.__version__ == importlib.metadata.version("cvq") == cargo == release
+    pyproject = (root / "pyproject.toml").read_text()
+    assert 'dynamic = ["version"]' in pyproject and not re.search(r"^version\s*=", pyproject, re.M)
+
+
 def test_cli_unwritable_out(tmp_path):
     f = tmp_path / "a_file"
     f.write_text("x")
