@@ -295,10 +295,11 @@ def test_files_suffix_rule_folders_and_mode(tmp_path, what):
     import os
     obj = Agent(OBS, ACT, seed=1) if what == "agent" else _toy_data(20)
     cls = type(obj)
-    for name in ("x.zip", "x.pkl", "run.v2"):
-        with pytest.raises(ValueError, match=r"path: .*\.npz"):
-            obj.save(tmp_path / name)
-        assert not list(tmp_path.iterdir())  # nothing written
+    for name in ("rl_model_1000_steps.zip", "x.pkl", "run.v2"):  # the name given is the file written
+        assert obj.save(tmp_path / name) == tmp_path / name
+        assert isinstance(cls.load(tmp_path / name), cls)
+        (tmp_path / name).unlink()
+    assert not list(tmp_path.iterdir())
     assert obj.save(tmp_path / "Upper.NPZ") == tmp_path / "Upper.NPZ"
     deep = obj.save(tmp_path / "no" / "dir" / "yet" / what)
     assert deep == tmp_path / "no" / "dir" / "yet" / f"{what}.npz"

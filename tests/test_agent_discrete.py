@@ -293,8 +293,9 @@ def test_agent_refine_with_discrete_actions_and_a_simplex_grid():
 def test_save_load_and_pickle_round_trip(tmp_path, interpolation):
     a = Agent(Chain(), state_num=9, seed=0, interpolation=interpolation).learn(Chain(), 2000)
     x = np.linspace(0, 1, 23).reshape(-1, 1)
-    for b in (Agent.load(a.save(tmp_path / "chain")), Agent.load(tmp_path / "chain.npz", Chain.observation_space,
-                                                                   Chain.action_space), pickle.loads(pickle.dumps(a))):
+    for b in (Agent.load(a.save(tmp_path / "chain")), Agent.load(tmp_path / "chain.npz", Chain()),
+              Agent.load(tmp_path / "chain.npz", observation_space=Chain.observation_space,
+                         action_space=Chain.action_space), pickle.loads(pickle.dumps(a))):
         assert b.discrete and b.interpolation == interpolation and repr(b) == repr(a)
         np.testing.assert_array_equal(b.q, a.q)
         np.testing.assert_array_equal(b.predict(x)[0], a.predict(x)[0])
@@ -306,12 +307,20 @@ def test_save_load_and_pickle_round_trip(tmp_path, interpolation):
 def test_load_refuses_an_action_space_of_another_kind(tmp_path):
     chain = Agent(Chain(), state_num=3, seed=0).save(tmp_path / "chain")
     box = Agent(OBS, spaces.Box(-1, 1, (1,)), state_num=3).save(tmp_path / "box")
-    with pytest.raises(ValueError, match=r"load: action_space: the action space Discrete\(3\) does not match"):
-        Agent.load(chain, Chain.observation_space, spaces.Discrete(3))
-    with pytest.raises(TypeError, match="load: action_space: the action space must be a gymnasium Discrete"):
-        Agent.load(chain, Chain.observation_space, spaces.Box(-1, 1, (1,)))
+    with pytest.raises(ValueError, match=r"load: the action space Discrete\(3\) is not the one the agent was saved"):
+        Agent.load(chain, action_space=spaces.Discrete(3))
+    with pytest.raises(TypeError, match="load: the action space Box.* is not of the kind the agent was saved with"):
+        Agent.load(chain, action_space=spaces.Box(-1, 1, (1,)))
+    with pytest.raises(TypeError, match="load: the action space Discrete.* is not of the kind"):
+        Agent.load(box, observation_space=OBS, action_space=spaces.Discrete(3))
+    # saved without spaces (built from bounds): the grids decide
+    bare = Agent(observation_low=[0.0], observation_high=[1.0], action_low=[-1.0], action_high=[1.0],
+                 state_num=3).save(tmp_path / "bare")
     with pytest.raises(TypeError, match="load: action_space: Discrete.*a grid over a Box"):
-        Agent.load(box, OBS, spaces.Discrete(3))
+        Agent.load(bare, action_space=spaces.Discrete(3))
+    with pytest.raises(ValueError, match="load: the observation space .* has 2 values; the agent's observation grid has 1"):
+        Agent.load(bare, observation_space=spaces.Box(0, 1, (2,)))
+    assert Agent.load(bare, observation_space=spaces.Box(0, 1, (1,))).observation_space == spaces.Box(0, 1, (1,))
 
 
 def test_simplex_state_grid_through_fit_and_repr():

@@ -7,6 +7,7 @@ own ``evaluate_policy`` and callbacks, and are skipped without stable-baselines3
 from __future__ import annotations
 
 import inspect
+import sys
 from typing import Optional, Protocol, Union, runtime_checkable
 
 import numpy as np
@@ -201,7 +202,8 @@ def test_saved_agent_predicts_the_same(tmp_path, method):
     a.learn(env, 3000)
     path = a.save(tmp_path / "agent")
     obs = np.linspace(0, 1, 57).reshape(-1, 1)
-    for b in (Agent.load(path), Agent.load(path, env.observation_space, env.action_space)):
+    for b in (Agent.load(path), Agent.load(path, env),
+              Agent.load(path, observation_space=env.observation_space, action_space=env.action_space)):
         np.testing.assert_array_equal(b.predict(obs)[0], a.predict(obs)[0])
         np.testing.assert_array_equal(b.predict(obs[3])[0], a.predict(obs[3])[0])
 
@@ -273,7 +275,7 @@ def test_callback_false_stops_and_none_continues():
     calls = []
     a.learn(env, 1000, callback=lambda lc, gl: calls.append(lc["num_timesteps"]) or len(calls) < 100)
     assert len(calls) == 100 and a.num_timesteps == 100
-    a.learn(env, 50, callback=lambda lc, gl: None)
+    a.learn(env, 50, callback=lambda lc, gl: None, reset_num_timesteps=False)
     assert a.num_timesteps == 150
 
 
@@ -417,6 +419,292 @@ def test_sb3_callbacks_drive_learn(tmp_path):
     before = a.num_timesteps
     ev = callbacks.EvalCallback(DummyVecEnv([lambda: Monitor(Walk())]), n_eval_episodes=3, eval_freq=500, log_path=str(tmp_path),
                                 verbose=0)
-    a.learn(env, 2000, callback=[ev])
+    a.learn(env, 2000, callback=[ev], reset_num_timesteps=False)
     assert ev.evaluations_timesteps == [before + k * 500 for k in (1, 2, 3, 4)]
     assert np.isfinite(ev.last_mean_reward) and (tmp_path / "evaluations.npz").exists()
+
+
+# -- SB3's habits: callbacks that save, load(path, env), counters that survive a file ------------
+class StandIn:
+    """A faithful stand-in for the parts of stable_baselines3.common.callbacks (SB3 2.x) that
+    touch the model, written from SB3's documented protocol: a callback gets the model through
+    ``init_callback(model)``, reads ``model.num_timesteps``, ``model.get_env()``,
+    ``model.logger`` and ``model.get_vec_normalize_env()``; ``CheckpointCallback`` calls
+    ``model.save(f"{save_path}/{name_prefix}_{num_timesteps}_steps.zip")`` every ``save_freq``
+    calls, ``EvalCallback`` runs the model's ``predict`` on ``n_eval_episodes`` episodes every
+    ``eval_freq`` calls and ``model.save(f"{best_model_save_path}/best_model")`` on a new best."""
+
+    class Logger:
+        def __init__(self, folder=None, output_formats=()):
+            self.records = {}
+
+        def record(self, key, value, exclude=None):
+            self.records[key] = value
+
+        def dump(self, step=0):
+            pass
+
+    class BaseCallback:
+        def __init__(self, verbose: int = 0):
+            self.model, self.n_calls, self.num_timesteps, self.verbose = None, 0, 0, verbose
+            self.locals, self.globals, self.parent = {}, {}, None
+
+        def init_callback(self, model):
+            self.model = model
+            self._init_callback()
+
+        @property
+        def training_env(self):
+            return self.model.get_env()
+
+        @property
+        def logger(self):
+            return self.model.logger
+
+        def _init_callback(self):
+            pass
+
+        def on_training_start(self, locals_, globals_):
+            self.locals, self.globals = locals_, globals_
+            self.num_timesteps = self.model.num_timesteps
+            self._on_training_start()
+
+        def _on_training_start(self):
+            pass
+
+        def on_rollout_start(self):
+            pass
+
+        def on_step(self) -> bool:
+            self.n_calls += 1
+            self.num_timesteps = self.model.num_timesteps
+            return self._on_step()
+
+        def _on_step(self) -> bool:
+            return True
+
+        def on_rollout_end(self):
+            pass
+
+        def on_training_end(self):
+            pass
+
+        def update_locals(self, locals_):
+            self.locals.update(locals_)
+            self.update_child_locals(locals_)
+
+        def update_child_locals(self, locals_):
+            pass
+
+    def __init__(self):
+        base = self.BaseCallback
+
+        class CallbackList(base):
+            def __init__(self, callbacks):
+                super().__init__()
+                assert isinstance(callbacks, list)
+                self.callbacks = callbacks
+
+            def _init_callback(self):
+                for c in self.callbacks:
+                    c.init_callback(self.model)
+
+            def _on_training_start(self):
+                for c in self.callbacks:
+                    c.on_training_start(self.locals, self.globals)
+
+            def _on_step(self):
+                go = True
+                for c in self.callbacks:
+                    go = c.on_step() and go
+                return go
+
+            def on_training_end(self):
+                for c in self.callbacks:
+                    c.on_training_end()
+
+            def update_child_locals(self, locals_):
+                for c in self.callbacks:
+                    c.update_locals(locals_)
+
+        class CheckpointCallback(base):
+            def __init__(self, save_freq, save_path, name_prefix="rl_model", save_replay_buffer=False,
+                         save_vecnormalize=False, verbose=0):
+                super().__init__(verbose)
+                self.save_freq, self.save_path, self.name_prefix = save_freq, save_path, name_prefix
+                self.save_replay_buffer, self.save_vecnormalize = save_replay_buffer, save_vecnormalize
+
+            def _init_callback(self):
+                import os
+                os.makedirs(self.save_path, exist_ok=True)
+
+            def _on_step(self):
+                import os
+                if self.n_calls % self.save_freq == 0:
+                    self.model.save(os.path.join(self.save_path, f"{self.name_prefix}_{self.num_timesteps}_steps.zip"))
+                    if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None:
+                        raise AssertionError("the agent has no replay buffer")
+                    if self.save_vecnormalize and self.model.get_vec_normalize_env() is not None:
+                        raise AssertionError("the agent normalizes nothing")
+                return True
+
+        class EvalCallback(base):
+            def __init__(self, eval_env, n_eval_episodes=5, eval_freq=10000, log_path=None,
+                         best_model_save_path=None, deterministic=True, verbose=1):
+                super().__init__(verbose)
+                self.eval_env, self.n_eval_episodes, self.eval_freq = eval_env, n_eval_episodes, eval_freq
+                self.log_path, self.best_model_save_path, self.deterministic = log_path, best_model_save_path, deterministic
+                self.best_mean_reward = self.last_mean_reward = -np.inf
+                self.evaluations_timesteps = []
+
+            def _on_step(self):
+                import os
+                if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+                    assert self.model.get_vec_normalize_env() is None
+                    rewards = []
+                    for _ in range(self.n_eval_episodes):  # as a VecEnv of one env hands observations
+                        obs, _ = self.eval_env.reset()
+                        total, done = 0.0, False
+                        while not done:
+                            act, _ = self.model.predict(obs[None], deterministic=self.deterministic)
+                            obs, r, term, trunc, _ = self.eval_env.step(act[0])
+                            total, done = total + r, term or trunc
+                        rewards.append(total)
+                    self.evaluations_timesteps.append(self.num_timesteps)
+                    self.last_mean_reward = float(np.mean(rewards))
+                    self.logger.record("eval/mean_reward", self.last_mean_reward)
+                    if self.last_mean_reward > self.best_mean_reward:
+                        if self.best_model_save_path is not None:
+                            self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+                        self.best_mean_reward = self.last_mean_reward
+                return True
+
+        self.CallbackList, self.CheckpointCallback, self.EvalCallback = CallbackList, CheckpointCallback, EvalCallback
+
+
+@pytest.fixture(params=["stand-in", pytest.param("sb3", marks=pytest.mark.peers)])
+def sb3(request, monkeypatch):
+    """SB3's callbacks: the stand-in (with stand-in modules for what the agent imports from SB3,
+    when SB3 is absent), or SB3 itself (skipped without it)."""
+    if request.param == "sb3":
+        callbacks = pytest.importorskip("stable_baselines3.common.callbacks")
+        return callbacks
+    standin = StandIn()
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        import types
+
+        for name, attrs in (("stable_baselines3", {}), ("stable_baselines3.common", {}),
+                            ("stable_baselines3.common.logger", {"Logger": StandIn.Logger}),
+                            ("stable_baselines3.common.callbacks", {"CallbackList": standin.CallbackList})):
+            module = types.ModuleType(name)
+            module.__dict__.update(attrs)
+            monkeypatch.setitem(sys.modules, name, module)
+    return standin
+
+
+def _eval_env(sb3):
+    if isinstance(sb3, StandIn):
+        return Walk()
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+    return DummyVecEnv([lambda: Monitor(Walk())])
+
+
+def _rates(sb3):
+    class Rates(sb3.BaseCallback):
+        """The exploration rate each frame was chosen with, and the frame count after it."""
+
+        def __init__(self):
+            super().__init__()
+            self.seen = []
+
+        def _on_step(self):
+            self.seen.append((self.model.num_timesteps, self.model.exploration_rate))
+            return True
+    return Rates()
+
+
+def test_checkpoint_callback_writes_the_names_sb3_gives_and_load_reads_them(tmp_path, sb3):
+    import zipfile
+
+    env = Walk()
+    a = Agent(env, state_num=9, action_num=5, seed=0)
+    a.learn(env, 3000, callback=sb3.CheckpointCallback(save_freq=1000, save_path=str(tmp_path), verbose=0))
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["rl_model_1000_steps.zip", "rl_model_2000_steps.zip", "rl_model_3000_steps.zip"]
+    for k, name in ((1, names[0]), (3, names[2])):
+        assert zipfile.is_zipfile(tmp_path / name)  # an .npz archive is a zip file
+        with np.load(tmp_path / name) as z:
+            assert str(z["format"]) == "cvq.agent"
+        b = Agent.load(tmp_path / name, env)
+        assert b.num_timesteps == 1000 * k and b.exploration_schedule == a.exploration_schedule
+    last = Agent.load(tmp_path / names[2])
+    np.testing.assert_array_equal(last.q, a.q)
+    assert last.exploration_rate == pytest.approx(a.exploration_rate, abs=1e-3)  # the last frame's rate
+    assert last.action_space == env.action_space
+
+
+@pytest.mark.filterwarnings("ignore:Training and eval env are not of the same type")
+def test_eval_callback_in_a_callback_list_saves_the_best_model(tmp_path, sb3):
+    env = Walk()
+    a = Agent(env, state_num=9, action_num=5, seed=0)
+    ev = sb3.EvalCallback(_eval_env(sb3), n_eval_episodes=2, eval_freq=500, best_model_save_path=str(tmp_path),
+                          verbose=0)
+    ck = sb3.CheckpointCallback(save_freq=1000, save_path=str(tmp_path / "ck"))
+    a.learn(env, 2000, callback=sb3.CallbackList([ck, ev]))
+    assert ev.evaluations_timesteps == [500, 1000, 1500, 2000]
+    best = Agent.load(tmp_path / "best_model")  # saved without a suffix: .npz added, and found again
+    assert (tmp_path / "best_model.npz").exists() and best.num_timesteps in ev.evaluations_timesteps
+    assert sorted(p.name for p in (tmp_path / "ck").iterdir()) == ["rl_model_1000_steps.zip",
+                                                                    "rl_model_2000_steps.zip"]
+
+
+def test_learning_goes_on_from_a_checkpoint_where_it_stopped(tmp_path, sb3):
+    """A run of 2000 frames, and the same run stopped at 1000, loaded from its checkpoint and
+    continued with reset_num_timesteps=False: the same frame counts and exploration rates."""
+    env = Walk()
+    whole, rates = Agent(env, state_num=9, action_num=5, seed=0), _rates(sb3)
+    whole.learn(env, 2000, callback=sb3.CallbackList(
+        [rates, sb3.CheckpointCallback(save_freq=1000, save_path=str(tmp_path))]),
+        exploration_final_eps=0.1, exploration_fraction=0.8)
+    resumed = Agent.load(tmp_path / "rl_model_1000_steps.zip", env=Walk())
+    assert resumed.num_timesteps == 1000
+    assert resumed.exploration_rate == pytest.approx(rates.seen[999][1], abs=1e-3)
+    again = _rates(sb3)
+    resumed.learn(Walk(), 1000, callback=again, reset_num_timesteps=False)  # the saved schedule
+    assert again.seen == rates.seen[1000:] and resumed.num_timesteps == 2000
+    assert resumed.exploration_rate == whole.exploration_rate == pytest.approx(0.1)
+    fresh = _rates(sb3)
+    resumed.learn(Walk(), 100, callback=fresh)  # SB3's default: the count and schedule start again
+    assert fresh.seen[0] == (1, 1.0) and resumed.num_timesteps == 100
+
+
+def test_load_takes_an_env_and_checks_it_against_the_saved_spaces(tmp_path):
+    env = Walk()
+    path = Agent(env, state_num=5, seed=0).learn(env, 500).save(tmp_path / "a.zip")
+    assert path == tmp_path / "a.zip"
+    b = Agent.load(path, env=SyncVectorEnv([Walk] * 2))
+    assert b.observation_space == env.observation_space and b.num_timesteps == 500
+    b.learn(SyncVectorEnv([Walk] * 2), 100, reset_num_timesteps=False)
+    assert 600 <= b.num_timesteps < 602
+    with pytest.raises(ValueError, match="observation space .* is not the one the agent was saved with"):
+        Agent.load(path, env=walk_with(observation_space=spaces.Box(0.0, 2.0, (1,), np.float32)))
+    with pytest.raises(TypeError, match="action space .* is not of the kind"):
+        Agent.load(path, env=walk_with(action_space=spaces.Discrete(3)))
+    with pytest.raises(TypeError, match="env must be a gymnasium env"):
+        Agent.load(path, env=3)
+
+
+def test_learn_and_load_return_the_agents_own_type():
+    import typing
+
+    class Mine(Agent):
+        pass
+
+    for fn, bound in ((Agent.learn, "SB3Protocol"), (Agent.load, "Agent")):
+        ret = typing.get_type_hints(fn)["return"]
+        assert isinstance(ret, typing.TypeVar) and ret.__bound__.__forward_arg__ == bound, (fn, ret)
+    env = Walk()
+    assert type(Mine(env, seed=0).learn(env, 10)) is Mine

@@ -31,18 +31,18 @@ Online learning (the paper's loop)::
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Dict, Literal, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Literal, Optional, Sequence, Tuple, Type, TypeVar, Union
 
 import numpy as np
 from gymnasium import spaces
 
-from cvq import _core, persist
+from cvq import _core, persist, saved_spaces
 from cvq import refinement
 from cvq.actions import ActionSet, discrete_space_action_set, is_discrete_space
 from cvq.data import box_bounds, np_random
 from cvq.errors import finite_number, finite_row
 from cvq.replay import anneal, fit_until_stable
-from cvq.sb3 import SB3Protocol
+from cvq.sb3 import EXPLORATION_DEFAULTS, SB3Protocol
 from cvq.timing import TimingSpec
 
 __all__ = ["Agent"]
@@ -51,6 +51,7 @@ __all__ = ["Agent"]
 LEARNERS = {"cvq": _core.ContinuousQ, "tabular": _core.TabularQ}
 #: the state grid's interpolations (multilinear: eq. 2-3, the paper's)
 Interpolation = Literal["multilinear", "simplex"]
+_Self = TypeVar("_Self", bound="Agent")
 
 
 def _spaces_of(first: Any, action_space: Any) -> Tuple[Any, Any]:
@@ -397,13 +398,18 @@ class Agent(SB3Protocol):
 
     # -- persistence ------------------------------------------------------------------------
     def __getstate__(self) -> Dict[str, Any]:
-        """The agent's settings (JSON), its generator's state and its learner's state under
-        ``learner/`` (see :mod:`cvq.persist`). The spaces are not kept: :meth:`load` rebuilds
-        the agent from its grids."""
+        """The agent's settings (JSON: its spaces, a Box's or a Discrete's, and SB3's counters
+        ``num_timesteps`` and the exploration schedule among them), its generator's state and
+        its learner's state under ``learner/`` (see :mod:`cvq.persist`)."""
         settings = {"method": self.method, "seed": self.seed, "timing": self.timing,
                     "timeout": self.timeout, "hysteresis": self.hysteresis,
                     "same_vertex": self.same_vertex, "history": self.history,
-                    "np_random": self.np_random.bit_generator.state}
+                    "np_random": self.np_random.bit_generator.state,
+                    "observation_space": saved_spaces.describe(self.observation_space),
+                    "action_space": saved_spaces.describe(self.action_space),
+                    "num_timesteps": int(self.num_timesteps), "total_timesteps": int(self._total_timesteps),
+                    "exploration_rate": float(self.exploration_rate),
+                    "exploration_schedule": dict(self.exploration_schedule)}
         if self._actions.start:  # a Discrete(n, start) space: the env's actions are index + start
             settings["action_start"] = self._actions.start
         state: Dict[str, Any] = {"settings": persist.to_json(settings)}
@@ -411,7 +417,7 @@ class Agent(SB3Protocol):
         return state
 
     @classmethod
-    def from_state(cls, state: Dict[str, Any]) -> "Agent":
+    def from_state(cls: Type[_Self], state: Dict[str, Any]) -> _Self:
         """Rebuild an agent from :meth:`__getstate__`'s dict (ValueError if it is damaged)."""
         settings = persist.state_json(state, "settings")
         learner = _core.QLearner.from_state(
@@ -424,7 +430,15 @@ class Agent(SB3Protocol):
             spec = TimingSpec(settings["timing"], settings["timeout"], settings["hysteresis"],
                               settings["same_vertex"])
             self._setup(learner, method, settings["seed"], spec, int(settings.get("action_start", 0)))
-        except (KeyError, TypeError) as e:
+            # files of cvq 0.3 and before kept neither the spaces nor SB3's counters
+            self.observation_space = saved_spaces.rebuild(settings.get("observation_space"))
+            self.action_space = saved_spaces.rebuild(settings.get("action_space"))
+            self.num_timesteps = int(settings.get("num_timesteps", 0))
+            self._total_timesteps = int(settings.get("total_timesteps", 0))
+            self.exploration_rate = float(settings.get("exploration_rate", SB3Protocol.exploration_rate))
+            self.exploration_schedule = {k: float(v) for k, v in
+                                         settings.get("exploration_schedule", EXPLORATION_DEFAULTS).items()}
+        except (KeyError, TypeError, AttributeError) as e:
             raise ValueError(f"settings: damaged ({e!r})") from None
         self.history = settings.get("history", {})
         if "np_random" in settings:  # files of cvq 0.1 kept no generator state
@@ -432,30 +446,60 @@ class Agent(SB3Protocol):
         return self
 
     def __reduce__(self):
-        # pickle and copy keep what a file does not: the spaces and the open update interval
+        # pickle and copy keep what a file does not: the open update interval, and spaces of
+        # kinds a file does not describe
         live = {"observation_space": self.observation_space, "action_space": self.action_space,
                 "_segmenter": self._segmenter}
         return (type(self).from_state, (self.__getstate__(),), live)
 
     def save(self, path: Union[str, Path]) -> Path:
-        """Save the agent as one ``.npz`` file and return its path: ``path`` as given when it ends
-        in ``.npz``, with ``.npz`` added when it has no suffix; another suffix is a ValueError
-        (see :func:`cvq.persist.npz_path`). Parent folders are created; the file gets the
-        umask's mode, as a plain ``open`` would."""
+        """Save the agent as one ``.npz`` archive and return its path: ``path`` as given when it
+        has a suffix (``agent.npz``, or SB3's ``rl_model_1000_steps.zip``: the same archive under
+        the name given), with ``.npz`` added when it has none (see :func:`cvq.persist.npz_path`).
+        Parent folders are created; the file gets the umask's mode, as a plain ``open`` would."""
         return persist.save(self, path)
 
     @classmethod
-    def load(cls, path: Union[str, Path], observation_space=None, action_space=None) -> "Agent":
-        """Load an agent written by :meth:`save` (ValueError for foreign or damaged files). The
-        spaces are not in the file: pass them to get :meth:`learn`'s check and the action dtype
-        (an action space of another kind than the agent's actions, Box or Discrete, or a Discrete
-        of another size or start, is a TypeError or ValueError)."""
+    def load(cls: Type[_Self], path: Union[str, Path], env: Any = None, *, observation_space: Any = None,
+             action_space: Any = None) -> _Self:
+        """Load an agent written by :meth:`save` (SB3's ``load(path, env=None)``): the agent as it
+        was saved, its spaces, ``num_timesteps`` and exploration schedule included, so that
+        ``learn(env, n, reset_num_timesteps=False)`` goes on where it stopped.
+
+        ``env`` (an env or a vector env), or ``observation_space`` and ``action_space``: checked
+        against the spaces saved with the agent (another kind of space is a TypeError, another
+        shape, bounds, dtype or Discrete size a ValueError), then the agent's. An agent saved
+        without spaces (built from bounds, or by cvq 0.3 and before) takes the given ones if they
+        fit its grids. Raises FileNotFoundError for no file and :class:`cvq.ArgumentError` (a
+        ValueError) for a foreign or damaged one."""
+        if env is not None and (observation_space is not None or action_space is not None):
+            raise TypeError("load: pass an env, or observation_space and action_space, not both")
+        if env is not None and not (hasattr(env, "observation_space") or hasattr(env, "single_observation_space")):
+            raise TypeError(f"load: env must be a gymnasium env or vector env, got {type(env).__name__}")
+        if env is not None:
+            observation_space, action_space = _spaces_of(env, None)
         self = persist.load(path, expect=cls)
-        if action_space is not None:
-            self._actions.check_space(action_space, "load: action_space")
-        self.observation_space = observation_space
-        self.action_space = action_space
+        self._take_spaces(observation_space, action_space, "load")
         return self
+
+    def _take_spaces(self, observation_space: Any, action_space: Any, where: str) -> None:
+        """Use the given spaces (None: keep the agent's) once they match the saved ones, or the
+        grids when none was saved."""
+        for what, given, mine, grid in (("observation", observation_space, self.observation_space, self.state_grid),
+                                        ("action", action_space, self.action_space, self.action_grid)):
+            if given is None:
+                continue
+            if mine is not None:
+                saved_spaces.check_same(given, mine, what, where)
+            elif what == "action":
+                self._actions.check_space(given, f"{where}: action_space")
+            if mine is None and not (what == "action" and self.discrete):
+                n = int(np.prod(getattr(given, "shape", None) or (0,)))
+                if n != int(grid.ndim):
+                    raise ValueError(f"{where}: the {what} space {given!r} has {n} values; the agent's "
+                                     f"{what} grid has {grid.ndim} axes")
+        self.observation_space = self.observation_space if observation_space is None else observation_space
+        self.action_space = self.action_space if action_space is None else action_space
 
 
 persist.register("cvq.agent", Agent, "cvq agent")

@@ -17,9 +17,9 @@ A learner's fields are those of ``QLearner.__getstate__`` (``kind``, ``alpha``, 
 ``q``, ``state_axis_<k>``, ``state_uniform``, ``action_axis_<k>``, ``action_uniform``). An
 agent's are its ``settings`` (JSON) and its learner's fields under the prefix ``learner/``.
 A data set's are ``x``, ``u``, ``r``, ``x_next``, ``terminal``, ``episode`` and ``meta``
-(JSON). One suffix rule for all: a path ending in ``.npz`` is written as it is, a path
-without suffix gets ``.npz`` added (the path returned says so), any other suffix is refused
-with a ValueError.
+(JSON). One suffix rule for all: a path with a suffix is written as it is (``agent.npz``, or
+the ``.zip`` names SB3's callbacks give: the file is the same ``.npz`` archive, itself a zip
+file), a path without suffix gets ``.npz`` added (the path returned says so).
 
 Files of format version 1 (cvq 0.1: ``cvq.learner``, ``cvq-agent``, ``cvq-dataset``) still
 load; a file from a newer cvq fails with a message that names the version that wrote it.
@@ -71,16 +71,12 @@ def _format_of(obj: Any) -> str:
 
 
 def npz_path(path: PathLike) -> Path:
-    """The file :func:`save` writes for ``path``: ``path`` itself when it ends in ``.npz`` (in
-    any case), ``path`` + ``.npz`` when it has no suffix. Any other suffix is a ValueError: a
-    file named ``agent.zip`` or ``data.pkl`` would not hold what its name says."""
+    """The file :func:`save` writes for ``path``: ``path`` itself when it has a suffix, whatever
+    it is (SB3's callbacks name their files ``rl_model_1000_steps.zip``: the file named is the
+    file written, never renamed), ``path`` + ``.npz`` when it has none. The content is the same
+    ``.npz`` archive (a zip file) under any name."""
     p = Path(os.fspath(path))
-    if p.suffix.lower() == ".npz":
-        return p
-    if p.suffix:
-        raise ValueError(f"path: cvq files are .npz archives; {os.fspath(path)!r} ends in {p.suffix!r}: "
-                         f"name it {p.stem + '.npz'!r}, or leave the suffix off and .npz is added")
-    return p.with_name(p.name + ".npz")
+    return p if p.suffix else p.with_name(p.name + ".npz")
 
 
 def to_json(value: Any) -> str:
@@ -93,8 +89,8 @@ def to_json(value: Any) -> str:
 
 
 def save(obj: Any, path: PathLike) -> Path:
-    """Write a learner, an agent or a data set to ``path``: a ``.npz`` file, the suffix added
-    when ``path`` has none (another suffix is a ValueError, see :func:`npz_path`).
+    """Write a learner, an agent or a data set to ``path``: a ``.npz`` archive, under the name
+    given, ``.npz`` added when ``path`` has no suffix (see :func:`npz_path`).
 
     The file is written next to its destination and moved into place, so an interrupted
     save leaves any previous file whole. Returns the path written. Raises ``TypeError`` for

@@ -9,14 +9,20 @@ SB3 itself is needed only by SB3's own objects (``logger``, a list of callbacks)
 """
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, Optional, Tuple, Type, TypeVar
 
 import numpy as np
 
 from cvq.actions import ActionSet
 from cvq.rollout import Step, env_loop, progress_bar, rollout
 
-__all__ = ["SB3Protocol"]
+__all__ = ["SB3Protocol", "EXPLORATION_DEFAULTS"]
+
+#: :meth:`SB3Protocol.learn`'s exploration schedule until a call sets another
+EXPLORATION_DEFAULTS: Dict[str, float] = {"exploration_initial_eps": 1.0, "exploration_final_eps": 0.5,
+                                          "exploration_fraction": 1.0}
+
+_Agent = TypeVar("_Agent", bound="SB3Protocol")
 
 
 class SB3Protocol:
@@ -27,8 +33,14 @@ class SB3Protocol:
     #: paper's random exploration) until :meth:`learn` runs its schedule, then the schedule's
     #: last value (``exploration_final_eps``), as SB3's DQN does.
     exploration_rate: float = 1.0
-    #: Environment frames seen by :meth:`learn`, over all its calls (SB3's ``num_timesteps``).
+    #: Environment frames seen by :meth:`learn` since the last call that reset the count (SB3's
+    #: ``num_timesteps``); kept in the agent's file.
     num_timesteps: int = 0
+    #: The frame count at which the last :meth:`learn` call was to end; its schedule runs to it.
+    _total_timesteps: int = 0
+    #: The schedule of the last :meth:`learn` call (kept in the agent's file, so that a loaded
+    #: agent's ``learn(..., reset_num_timesteps=False)`` goes on with it); see EXPLORATION_DEFAULTS.
+    exploration_schedule: Dict[str, float] = EXPLORATION_DEFAULTS
     # the agent's, for the type checker
     _actions: ActionSet
     action_space: Any
@@ -61,9 +73,10 @@ class SB3Protocol:
         Discrete space's int64 actions."""
         return self._actions.to_env(actions, self._dtype())
 
-    def learn(self, env, total_timesteps: int, *, callback=None, progress_bar: bool = False,
-              exploration_fraction: float = 1.0, exploration_initial_eps: float = 1.0,
-              exploration_final_eps: float = 0.5):
+    def learn(self: _Agent, env, total_timesteps: int, *, callback=None, reset_num_timesteps: bool = True,
+              progress_bar: bool = False, exploration_fraction: Optional[float] = None,
+              exploration_initial_eps: Optional[float] = None,
+              exploration_final_eps: Optional[float] = None) -> _Agent:
         """The paper's loop online, SB3-style: act, step ``env``, learn at the update times.
 
         ``env`` is a gymnasium env or a gymnasium vector env (``gymnasium.vector.VectorEnv``,
@@ -89,12 +102,18 @@ class SB3Protocol:
         schedule and pure random exploration (the paper's) in 8 of 8. Q-learning is off policy:
         random actions give the table its coverage, and the greedy share gathers experience along
         the states the policy visits. :attr:`exploration_rate` holds the current epsilon
-        (``predict(..., deterministic=False)`` uses it).
+        (``predict(..., deterministic=False)`` uses it). A schedule parameter left None is the
+        agent's: the last call's (kept in the agent's file), or the defaults above.
 
         ``total_timesteps`` counts environment frames over all sub-envs (SB3's convention; a
-        vector env's reset-only steps of the ``NEXT_STEP`` autoreset mode do not count), and
-        :attr:`num_timesteps` adds them up over calls. The first call (``num_timesteps == 0``)
-        resets the env with the agent's ``seed``; later calls continue the env's generator.
+        vector env's reset-only steps of the ``NEXT_STEP`` autoreset mode do not count).
+        ``reset_num_timesteps`` (SB3's): True (default) starts :attr:`num_timesteps` and the
+        schedule from 0; False goes on from the agent's :attr:`num_timesteps` (also after
+        :meth:`save` and ``load``), the schedule then running over ``num_timesteps +
+        total_timesteps`` frames at the frame count reached, as SB3 does: a run stopped at frame
+        t of T and continued with ``learn(env, T - t, reset_num_timesteps=False)`` explores as the
+        uninterrupted run would. A call that starts from ``num_timesteps == 0`` resets the env
+        with the agent's ``seed``; others reset it unseeded, continuing the env's generator.
         Intervals still open at the end are dropped, as :func:`cvq.data.collect` does.
         ``progress_bar=True`` shows a progress bar (off by default, as in SB3 and for every
         long call of the library).
@@ -109,7 +128,9 @@ class SB3Protocol:
         ``init_callback(self)``, ``on_training_start``, ``on_step`` (False stops) and
         ``on_training_end`` are called as SB3's algorithms call them; the agent offers
         ``num_timesteps``, ``get_env()``, ``get_vec_normalize_env()`` (None), ``logger`` and
-        ``save`` for them.
+        ``save`` for them. ``CheckpointCallback``'s files (``rl_model_1000_steps.zip``) and
+        ``EvalCallback``'s ``best_model`` (``best_model.npz``: the suffix added) are the
+        agent's ``.npz`` archive under the name SB3 gives, and ``Agent.load`` reads them back.
 
         Returns the agent. Raises TypeError for a non-integer ``total_timesteps``, a callback of
         another kind, a space of another kind than the agent's (a Box observation space; a Box
@@ -118,18 +139,26 @@ class SB3Protocol:
         checks happen before the first step: a rejected call changes nothing.
         """
         total = _positive_timesteps(total_timesteps)
-        schedule = _Schedule(exploration_initial_eps, exploration_final_eps, exploration_fraction, total)
+        given = {"exploration_initial_eps": exploration_initial_eps, "exploration_final_eps": exploration_final_eps,
+                 "exploration_fraction": exploration_fraction}
+        params = {k: float(self.exploration_schedule[k] if v is None else v) for k, v in given.items()}
+        start = 0 if reset_num_timesteps else int(self.num_timesteps)
+        schedule = _Schedule(params["exploration_initial_eps"], params["exploration_final_eps"],
+                             params["exploration_fraction"], start + total)
         loop = env_loop(env)
         self._check_learn_spaces(loop.single_observation_space, loop.single_action_space)
+        reporter = _LearnCallback(callback)
+        self.exploration_schedule, self.num_timesteps, self._total_timesteps = params, start, start + total
         self._learn_env = loop.env_for_callbacks
-        run = _LearnRun(self, env, self.num_timesteps + total, _LearnCallback(callback, self))
-        done = run.drive(self._learn_steps(loop), total, schedule, progress_bar)
-        self.exploration_rate = schedule(done)
+        reporter.init(self)
+        run = _LearnRun(self, env, start + total, reporter)
+        run.drive(self._learn_steps(loop), total, schedule, progress_bar)
+        self.exploration_rate = schedule(self.num_timesteps)
         return self
 
     def _learn_steps(self, loop: Any):
         """The rollout of :meth:`learn`: one segmenter per sub-env, epsilon-greedy actions at
-        the current :attr:`exploration_rate`, the first call's reset seeded."""
+        the current :attr:`exploration_rate`, the reset seeded when the count starts from 0."""
         segmenters = [self.timing_spec.segmenter(self.state_grid) for _ in range(loop.num_envs)]
         obs = loop.reset(self.seed if self.num_timesteps == 0 else None)
         return rollout(loop, obs, lambda rows: self._explore(rows, self.exploration_rate),
@@ -173,7 +202,7 @@ class SB3Protocol:
 
 
 class _Schedule:
-    """Epsilon after ``done`` frames: linear from ``initial`` to ``final`` over the first
+    """Epsilon at frame count ``done``: linear from ``initial`` to ``final`` over the first
     ``fraction`` of ``total`` frames, then ``final`` (SB3's DQN schedule)."""
 
     def __init__(self, initial: float, final: float, fraction: float, total: int) -> None:
@@ -204,7 +233,7 @@ class _LearnRun:
         self.callback.start(self.locals_(None))
         try:
             while done < total:
-                agent.exploration_rate = schedule(done)
+                agent.exploration_rate = schedule(agent.num_timesteps)
                 step = next(steps)
                 for _, exp, _ in step.closed:
                     agent.learner.update(*exp)  # eq. (9) / (1)
@@ -275,7 +304,7 @@ class _LearnCallback:
     """SB3's two callback kinds behind one interface: a callable ``(locals_, globals_)`` whose
     ``False`` stops, or a ``BaseCallback`` (a list becomes SB3's ``CallbackList``)."""
 
-    def __init__(self, callback: Any, agent: Any) -> None:
+    def __init__(self, callback: Any) -> None:
         self.fn = None
         self.sb3 = None
         if isinstance(callback, (list, tuple)):
@@ -286,12 +315,16 @@ class _LearnCallback:
             pass
         elif hasattr(callback, "init_callback") and hasattr(callback, "on_step"):
             self.sb3 = callback
-            callback.init_callback(agent)
         elif callable(callback):
             self.fn = callback
         else:
             raise TypeError(f"learn: callback must be None, a callable (locals_, globals_) -> bool, or an "
                             f"SB3 BaseCallback; got {type(callback).__name__}")
+
+    def init(self, agent: Any) -> None:
+        """Hand the agent to an SB3 callback (once its env and counters are set for the call)."""
+        if self.sb3 is not None:
+            self.sb3.init_callback(agent)
 
     def start(self, locals_: Dict[str, Any]) -> None:
         if self.sb3 is not None:
