@@ -348,3 +348,105 @@ def test_cli_no_command_prints_help():
     p = _cli()
     assert p.returncode == 2
     assert "reproduce" in p.stderr
+
+
+# -- one run, one folder -------------------------------------------------------------------------
+def _fake_stages(monkeypatch, tag: str, stop_after: int = 0, figures: bool = True):
+    """Stand-in stages that write files named as the real ones (each holding ``tag``); with
+    ``stop_after`` = k, Ctrl-C arrives as stage k + 1 begins."""
+    from cvq.paper import experiment
+
+    def writer(k, *names):
+        def stage(run):
+            if stop_after and k > stop_after:
+                raise KeyboardInterrupt
+            for name in names:
+                (run.out / name).write_text(tag)
+            if k == 2:
+                run.agents = {"cvq": None}
+        return stage
+
+    monkeypatch.setattr(experiment, "collect_data", writer(1, "dataset.npz"))
+    monkeypatch.setattr(experiment, "train_agents", writer(2, "agent_cvq.npz", "agent_tabular.npz"))
+    monkeypatch.setattr(experiment, "step_responses", writer(3))
+    monkeypatch.setattr(experiment, "batch_runs", writer(4))
+    monkeypatch.setattr(experiment, "make_figures", writer(5, "fig5_centroids.png", "fig9_chase.png"))
+    monkeypatch.setattr(experiment, "write_metrics", lambda run: writer(6, "metrics.json", "metrics.txt")(run) or {})
+    from cvq.paper.experiment import Args
+    return Args.quick(progress=False, figures=figures)
+
+
+def _contents(folder: Path):
+    return {p.name: p.read_text() for p in sorted(folder.iterdir())}
+
+
+def test_a_run_moves_its_files_in_once_finished_and_never_mixes_two(tmp_path, monkeypatch):
+    from dataclasses import replace
+
+    from cvq.paper.experiment import run
+    from cvq.paper.run_folder import RunFolderError, RunStopped
+
+    out = tmp_path / "D"
+    args = replace(_fake_stages(monkeypatch, "seed 0"), out=str(out))
+    run(args, quiet=True)
+    first = _contents(out)
+    assert set(first) == {"dataset.npz", "agent_cvq.npz", "agent_tabular.npz", "fig5_centroids.png",
+                          "fig9_chase.png", "metrics.json", "metrics.txt"} and set(first.values()) == {"seed 0"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["D"]  # no staging folder left
+    (out / "notes.txt").write_text("mine")  # not a run's file: never touched
+    # another run into D: refused before anything is written
+    with pytest.raises(RunFolderError, match=r"--out .*D: holds the files of another run .*--overwrite"):
+        run(replace(_fake_stages(monkeypatch, "seed 1"), out=str(out)), quiet=True)
+    # with --overwrite, Ctrl-C after stage 3: D is as it was, the finished stages kept beside it
+    with pytest.raises(RunStopped) as stopped:
+        run(replace(_fake_stages(monkeypatch, "seed 1", stop_after=3), out=str(out)), quiet=True, overwrite=True)
+    assert _contents(out) == {**first, "notes.txt": "mine"}
+    partial = stopped.value.partial
+    assert partial.parent == tmp_path and set(_contents(partial)) == {"dataset.npz", "agent_cvq.npz", "agent_tabular.npz"}
+    # a finished run with --overwrite and without figures: only its own files, the old figures gone
+    run(replace(_fake_stages(monkeypatch, "seed 1", figures=False), out=str(out)), quiet=True, overwrite=True)
+    now = _contents(out)
+    assert now.pop("notes.txt") == "mine" and set(now.values()) == {"seed 1"}
+    assert set(now) == {"dataset.npz", "agent_cvq.npz", "agent_tabular.npz", "metrics.json", "metrics.txt"}
+
+
+def test_a_failed_run_leaves_no_staging_folder(tmp_path, monkeypatch):
+    from dataclasses import replace
+
+    from cvq.paper import experiment
+
+    args = replace(_fake_stages(monkeypatch, "x"), out=str(tmp_path / "D"))
+    monkeypatch.setattr(experiment, "batch_runs", lambda run: (_ for _ in ()).throw(OSError("disk full")))
+    with pytest.raises(OSError, match="disk full"):
+        experiment.run(args, quiet=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []  # D never made, no staging left
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["reproduce", "--quick", "--out", ""], "--out: the folder name is empty"),
+    (["reproduce", "--quick", "--out", "  "], "--out: the folder name is empty"),
+    (["study", "--seeds", "0", "--quick", "--out", ""], "--out: the folder name is empty"),
+])
+def test_cli_refuses_an_empty_out(argv, needle, tmp_path, monkeypatch, capsys):
+    from cvq.paper import cli
+
+    monkeypatch.chdir(tmp_path)
+    try:
+        code = cli.main(argv)
+    except SystemExit as e:  # argparse's error, as for every bad option of cvq reproduce
+        code = e.code
+    assert code == 2
+    assert needle in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())  # nothing written in the working folder
+
+
+def test_cli_reproduce_refuses_a_folder_of_another_run_and_names_the_flag(tmp_path, capsys):
+    from cvq.paper import cli
+
+    (tmp_path / "metrics.json").write_text("{}")
+    with pytest.raises(SystemExit) as e:
+        cli.main(["reproduce", "--quick", "--out", str(tmp_path)])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "holds the files of another run (metrics.json)" in err and "--overwrite" in err
+    assert _contents(tmp_path) == {"metrics.json": "{}"}

@@ -521,3 +521,61 @@ def test_sigterm_stops_the_workers_too(tmp_path):
     time.sleep(1)
     assert kids and not [k for k in kids if k.is_running() and k.status() != "zombie"], "workers left running"
     assert json.loads((tmp_path / "study.json").read_text())["status"] == "interrupted"
+
+
+# ----------------------------------------------------------------------------------------
+# limits and folders: refused before anything, stop messages that name what exists
+# ----------------------------------------------------------------------------------------
+def test_a_seed_range_beyond_the_maximum_is_refused_before_any_list_is_made():
+    import tracemalloc
+
+    from cvq.paper.study.settings import MAX_STUDY_SEEDS
+
+    assert len(parse_seeds(f"0-{MAX_STUDY_SEEDS - 1}")) == MAX_STUDY_SEEDS
+    tracemalloc.start()
+    try:
+        t0 = time.perf_counter()
+        for text in ("0-100000000", f"0-{MAX_STUDY_SEEDS}", f"5,10-{MAX_STUDY_SEEDS + 9}"):
+            with pytest.raises(StudyError, match=rf"seeds; a study takes at most {MAX_STUDY_SEEDS}"):
+                parse_seeds(text)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 1_000_000 and time.perf_counter() - t0 < 1.0  # no list of the seeds was made
+    with pytest.raises(StudyError, match="at most"):
+        Study(list(range(MAX_STUDY_SEEDS + 1)))
+
+
+def test_cli_study_refuses_a_huge_seed_range_at_once(tmp_path, capsys):
+    out = tmp_path / "s"
+    code, cap = _main(capsys, "--seeds", "0-100000000", "--quick", "--out", str(out))
+    assert code == 2 and "100000001 seeds; a study takes at most" in cap.err and not out.exists()
+
+
+@pytest.mark.parametrize("finished", [0, 2])
+def test_an_interrupted_study_names_only_folders_that_exist(tmp_path, capsys, monkeypatch, finished):
+    from cvq.paper import study as st
+    from cvq.paper.study.store import RUN_FORMAT
+
+    out = tmp_path / "s"
+
+    def stopped(spec, out_, **kw):
+        for s in range(finished):  # runs that finished before Ctrl-C
+            write_atomic(Path(out_) / "runs" / f"seed-{s}.json",
+                         json.dumps({"format": RUN_FORMAT, "status": "ok"}).encode())
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(st, "run_study", stopped)
+    code, cap = _main(capsys, "--seeds", "0-3", *TINY_CLI, "--out", str(out))
+    assert code == 130
+    if finished:
+        assert f"the 2 finished runs are kept in {out / 'runs'}" in cap.err and (out / "runs").is_dir()
+    else:
+        assert "no run had finished" in cap.err and "runs" not in cap.err
+
+
+def test_a_study_refuses_a_folder_of_a_reproduce_run(tmp_path, capsys):
+    (tmp_path / "metrics.json").write_text("{}")
+    code, cap = _main(capsys, "--seeds", "0", *TINY_CLI, "--out", str(tmp_path))
+    assert code == 2 and "holds the files of a `cvq reproduce` run (metrics.json" in cap.err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.json"]

@@ -1,4 +1,4 @@
-"""Command line: ``cvq reproduce [--out DIR] [--seed N] [--quick] [--set KEY=VALUE ...]`` and
+"""Command line: ``cvq reproduce [--out DIR] [--overwrite] [--seed N] [--quick] [--set KEY=VALUE ...]`` and
 ``cvq study --seeds 0-19 [--quick] [--set KEY=VALUE ...] [--sweep KEY=V1,V2,...] [--workers N]
 [--ray [ADDRESS]] [--out DIR] [--resume] [--figures]`` (also ``python -m cvq``); ``cvq --version``.
 
@@ -56,7 +56,7 @@ QUICK_TIME = "about 55 s on 2 cores"
 
 
 def _add_study(sub) -> argparse.ArgumentParser:
-    from cvq.paper.study.settings import settings_help
+    from cvq.paper.study.settings import MAX_STUDY_SEEDS, settings_help
 
     s = sub.add_parser("study", help="the reproduction over many seeds and settings, with confidence intervals",
                        formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -66,7 +66,8 @@ def _add_study(sub) -> argparse.ArgumentParser:
                                    "interval, min, max) into DIR/study.json, a printed table and DIR/study.png.",
                        epilog="settings (the fields of cvq.paper.experiment.Args):\n" + settings_help())
     s.add_argument("--seeds", required=True, metavar="SEEDS",
-                   help="seeds to run: a range 0-19, a list 0,3,7 or both 0-9,20-29")
+                   help="seeds to run: a range 0-19, a list 0,3,7 or both 0-9,20-29 (at most "
+                        f"{MAX_STUDY_SEEDS})")
     s.add_argument("--quick", action="store_true", help="the small settings of `cvq reproduce --quick`")
     s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="a setting for every run, e.g. alpha=0.1 or state_num=11,11 (repeatable)")
@@ -110,6 +111,7 @@ def _run_study(args: argparse.Namespace) -> int:
 
     ray_address = None if args.ray in (None, _LOCAL_RAY) else args.ray
     try:
+        st.check_out_name(args.out)
         spec = st.Study.parse(args.seeds, quick=args.quick, sets=args.set, sweeps=args.sweep, figures=args.figures)
         if not args.connect_timeout > 0:
             raise st.StudyError(f"--connect-timeout must be > 0, got {args.connect_timeout}")
@@ -124,8 +126,7 @@ def _run_study(args: argparse.Namespace) -> int:
             os._exit(2)
         return 2
     except KeyboardInterrupt:
-        print(f"cvq study: interrupted; the finished runs are kept in {Path(args.out) / 'runs'} "
-              f"(continue with --resume)", file=sys.stderr)
+        print(f"cvq study: interrupted; {st.kept_runs(Path(args.out).expanduser())}", file=sys.stderr)
         return 130
     except OSError as e:  # e.g. the disk filled up mid-study
         print(f"cvq study: error: {e}", file=sys.stderr)
@@ -157,7 +158,10 @@ def _build() -> "tuple[argparse.ArgumentParser, argparse.ArgumentParser]":
                        epilog="settings (the fields of cvq.paper.experiment.Args):\n"
                               + settings_help(REPRODUCE_FIELDS))
     r.add_argument("--out", default="runs/reproduce", metavar="DIR",
-                   help="output folder, created if missing (default: runs/reproduce)")
+                   help="output folder, created if missing (default: runs/reproduce); the run writes into a "
+                        "staging folder beside it and moves its files in once it has finished")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace the files of another run in DIR (refused without it)")
     r.add_argument("--seed", type=_seed, default=0, metavar="N", help="seed of everything (default: 0)")
     r.add_argument("--quick", action="store_true",
                    help=f"small settings ({QUICK_TIME}): fewer frames, analytic camera for the batch")
@@ -171,10 +175,13 @@ def _build() -> "tuple[argparse.ArgumentParser, argparse.ArgumentParser]":
     return p, r
 
 
-def _check_out(parser: argparse.ArgumentParser, out: str) -> Path:
-    path = Path(out).expanduser()
-    if path.exists() and not path.is_dir():
-        parser.error(f"--out {out}: exists and is not a folder")
+def _check_out(parser: argparse.ArgumentParser, out: str, overwrite: bool) -> Path:
+    from cvq.paper.run_folder import RunFolderError, check_out
+
+    try:
+        path = check_out(out, overwrite)
+    except RunFolderError as e:
+        parser.error(str(e))
     try:
         path.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=path, prefix=".cvq-write-test-"):
@@ -212,11 +219,17 @@ def main(argv: Optional[List[str]] = None) -> int:
         except (TypeError, ValueError) as e:  # a setting: one line, nothing written
             print(f"cvq reproduce: error: {e}", file=sys.stderr)
             return 2
-        out = _check_out(sub, args.out)
+        from cvq.paper.run_folder import RunStopped
+
+        out = _check_out(sub, args.out, args.overwrite)
         cfg.out = str(out)
         t0 = time.perf_counter()
         try:
-            run(cfg)
+            run(cfg, overwrite=args.overwrite)
+        except RunStopped as e:
+            kept = f"; the finished stages are kept in {e.partial}" if e.partial is not None else ""
+            print(f"cvq: interrupted; {out} is unchanged{kept}", file=sys.stderr)
+            return 130
         except KeyboardInterrupt:
             print("cvq: interrupted", file=sys.stderr)
             return 130

@@ -43,6 +43,7 @@ from cvq.agent import Agent
 from cvq.data import Dataset, collect
 from cvq.timing import TimingSpec
 from cvq.envs import GOAL
+from cvq.paper import run_folder
 from cvq.paper.args import COLLECT_GOAL_MODES, Args, check_fields
 from cvq.paper.goal_starts import GoalStarts
 from cvq.paper.evaluation import (evaluate_batch, fps_of, goal_tolerance_of, make_env, run_policy, run_stats,
@@ -381,21 +382,31 @@ def write_metrics(run: Run) -> Dict[str, Any]:
     return metrics
 
 
-def run(args: Args, quiet: bool = False) -> Dict[str, Any]:
+def run(args: Args, quiet: bool = False, overwrite: bool = False) -> Dict[str, Any]:
     """Run the whole experiment; write everything to ``args.out``; return the metrics dict.
-    Every setting is checked first (:func:`check`): a bad one raises before anything is written."""
+
+    Every setting is checked first (:func:`check`), and the folder (:func:`cvq.paper.run_folder.check_out`:
+    one that holds another run's files needs ``overwrite``): a bad one raises before anything
+    is written. The stages write into a staging folder beside ``args.out``, whose files move
+    into ``args.out`` once the run has finished, so the folder never mixes two runs; Ctrl-C
+    raises :class:`cvq.paper.run_folder.RunStopped` (a KeyboardInterrupt) naming the staging
+    folder that keeps the finished stages, ``args.out`` unchanged."""
     t_all = time.perf_counter()
-    r = Run.start(args, quiet)
-    stages = [("collect", collect_data), ("train", train_agents), ("step_response", step_responses),
-              ("batch", batch_runs), ("figures", make_figures if args.figures else None)]
-    for name, stage in stages:
-        clock = time.perf_counter()
-        if stage is not None:
-            stage(r)
-        r.times[f"{name}_s"] = time.perf_counter() - clock
-    r.times["total_s"] = time.perf_counter() - t_all
-    _log("[6/6] metrics ...", quiet)
-    return write_metrics(r)
+    check(args)
+    out = run_folder.check_out(args.out, overwrite)
+    with run_folder.staged(out) as staging:
+        r = Run(args, staging, quiet)
+        stages = [("collect", collect_data), ("train", train_agents), ("step_response", step_responses),
+                  ("batch", batch_runs), ("figures", make_figures if args.figures else None)]
+        for name, stage in stages:
+            clock = time.perf_counter()
+            if stage is not None:
+                stage(r)
+            r.times[f"{name}_s"] = time.perf_counter() - clock
+        r.times["total_s"] = time.perf_counter() - t_all
+        _log("[6/6] metrics ...", quiet)
+        metrics = write_metrics(r)
+    return metrics
 
 
 def fig9_capture_frames(args: Args) -> List[int]:

@@ -64,10 +64,11 @@ from cvq.paper.study.orchestration import run_study
 from cvq.paper.study.report import format_markdown, format_table, plot_study
 from cvq.paper.study.settings import StudyError, parse_seeds, parse_setting, parse_sweep, settings_help
 from cvq.paper.study.stats import STUDY_METRICS, aggregate_runs, mean_interval, t_quantile
-from cvq.paper.study.store import load_run
+from cvq.paper.study.store import check_out_name, kept_runs, load_run
 
 __all__ = ["Study", "StudyError", "RayNotAnswering", "RunSpec", "parse_seeds", "parse_setting", "parse_sweep",
            "run_study", "aggregate_runs", "format_table", "format_markdown", "plot_study", "t_quantile",
            "mean_interval", "STUDY_METRICS",
            # for scripts and tests: one run as a worker runs it, the backends, a run file
-           "execute", "pool_results", "ray_results", "connect_ray", "load_run", "settings_help"]
+           "execute", "pool_results", "ray_results", "connect_ray", "load_run", "settings_help", "check_out_name",
+           "kept_runs"]

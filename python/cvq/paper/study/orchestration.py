@@ -14,8 +14,8 @@ from cvq.paper.study.model import RunSpec, Study, jsonable
 from cvq.paper.study.report import plot_study
 from cvq.paper.study.settings import StudyError
 from cvq.paper.study.stats import aggregate_runs
-from cvq.paper.study.store import (FORMAT_VERSION, STUDY_FORMAT, check_resume, check_run_files, check_writable,
-                                   load_run, remove_empty, run_path, save_run, write_json)
+from cvq.paper.study.store import (FORMAT_VERSION, STUDY_FORMAT, check_out_name, check_resume, check_run_files,
+                                   check_writable, load_run, remove_empty, run_path, save_run, write_json)
 
 __all__ = ["run_study"]
 
@@ -40,6 +40,7 @@ def run_study(study: Study, out: Union[str, Path], *, workers: Optional[int] = N
     Bad input raises :class:`StudyError` before anything is written; Ctrl-C stops the runs in
     flight, keeps the finished ones and marks study.json ``interrupted``.
     """
+    check_out_name(out)
     out = Path(out).expanduser()
     if workers is not None and workers < 1:
         raise StudyError(f"--workers must be >= 1, got {workers}")

@@ -10,7 +10,7 @@ from typing import Any, Dict, List, Sequence, Tuple, get_args, get_origin
 
 from cvq.paper.args import MAX_SEED, Args, choices, field_types, strip_optional
 
-__all__ = ["StudyError", "RUN_FIELDS", "REPRODUCE_FIELDS", "parse_seeds", "check_seeds", "parse_setting",
+__all__ = ["StudyError", "MAX_STUDY_SEEDS", "RUN_FIELDS", "REPRODUCE_FIELDS", "parse_seeds", "check_seeds", "parse_setting",
            "parse_settings", "parse_sweep", "check_key", "coerce", "fmt_value", "settings_help"]
 
 
@@ -25,16 +25,26 @@ REPRODUCE_FIELDS = {"seed": "--seed", "out": "--out", "workers": "--workers", "p
 """Args fields ``cvq reproduce`` sets with its own options."""
 
 
+#: the most seeds one study takes (each is a run of minutes); a larger study is several studies
+MAX_STUDY_SEEDS = 10_000
+
+
 def parse_seeds(text: str) -> List[int]:
-    """``"0-19"``, ``"3"``, ``"0,2,5"`` or ``"0-4,10-14"`` as a list of distinct seeds in order."""
-    seeds: List[int] = []
-    for part in str(text).split(","):
-        seeds.extend(_seed_part(text, part.strip()))
-    return check_seeds(seeds, f"--seeds {text}")
+    """``"0-19"``, ``"3"``, ``"0,2,5"`` or ``"0-4,10-14"`` as a list of distinct seeds in order;
+    at most :data:`MAX_STUDY_SEEDS`, counted from the ranges before any list is made."""
+    parts = [_seed_range(text, part.strip()) for part in str(text).split(",")]
+    count = sum(b - a + 1 for a, b in parts)
+    if count > MAX_STUDY_SEEDS:
+        raise StudyError(f"--seeds {text}: {count} seeds; a study takes at most {MAX_STUDY_SEEDS} "
+                         f"(split it into several studies)")
+    return check_seeds([s for a, b in parts for s in range(a, b + 1)], f"--seeds {text}")
 
 
 def check_seeds(seeds: Sequence[int], where: str = "seeds") -> List[int]:
-    """``seeds`` as a list, if they are distinct integers in [0, 2^31-1]; else StudyError."""
+    """``seeds`` as a list, if they are distinct integers in [0, 2^31-1], at most
+    :data:`MAX_STUDY_SEEDS` of them; else StudyError."""
+    if len(seeds) > MAX_STUDY_SEEDS:
+        raise StudyError(f"{where}: {len(seeds)} seeds; a study takes at most {MAX_STUDY_SEEDS}")
     seen: set = set()
     for s in seeds:
         if isinstance(s, bool) or not isinstance(s, int) or not 0 <= s <= MAX_SEED:
@@ -47,7 +57,7 @@ def check_seeds(seeds: Sequence[int], where: str = "seeds") -> List[int]:
     return list(seeds)
 
 
-def _seed_part(text: str, part: str) -> List[int]:
+def _seed_range(text: str, part: str) -> Tuple[int, int]:
     if part.startswith("-"):
         raise StudyError(f"--seeds {text}: seeds are non-negative integers, got {part!r}")
     lo, sep, hi = part.partition("-")
@@ -58,7 +68,7 @@ def _seed_part(text: str, part: str) -> List[int]:
         raise StudyError(f"--seeds {text}: the range {part} runs backwards (write {b}-{a})")
     if b > MAX_SEED:
         raise StudyError(f"--seeds {text}: seeds are integers from 0 to 2^31-1, got {b}")
-    return list(range(a, b + 1))
+    return a, b
 
 
 def check_key(key: str, where: str, owned: Dict[str, str] = RUN_FIELDS, command: str = "study") -> Any:

@@ -13,7 +13,8 @@ from cvq.paper.study.stats import methods_of
 from cvq.persist import write_atomic
 
 __all__ = ["STUDY_FORMAT", "RUN_FORMAT", "FORMAT_VERSION", "write_json", "run_path", "save_run", "load_run",
-           "finished_runs", "check_resume", "check_run_files", "check_writable", "remove_empty"]
+           "finished_runs", "check_resume", "check_run_files", "check_writable", "remove_empty", "check_out_name",
+           "kept_runs"]
 
 STUDY_FORMAT = "cvq-study"
 RUN_FORMAT = "cvq-study-run"
@@ -122,11 +123,32 @@ def check_run_files(out: Path, study: Study) -> None:
                              f"use another --out")
 
 
+def check_out_name(out: Any) -> None:
+    """An empty ``--out`` would be the working folder: refused."""
+    if not str(out).strip():
+        raise StudyError("--out: the folder name is empty; name a folder (--out . for the working folder)")
+
+
+def kept_runs(out: Path) -> str:
+    """What an interrupted study kept, naming only folders that exist."""
+    n = len(finished_runs(out))
+    if n:
+        return f"the {n} finished run{'s' if n != 1 else ''} are kept in {out / 'runs'} (continue with --resume)"
+    return f"no run had finished{f'; {out} holds no results' if out.is_dir() else ''}"
+
+
 def check_writable(out: Path) -> List[Path]:
     """Make ``out`` (and runs/) and write a test file; return the folders created (to remove them
-    if a later check fails, so that bad input leaves nothing behind)."""
+    if a later check fails, so that bad input leaves nothing behind). A folder that holds a
+    ``cvq reproduce`` run's files is refused: a folder holds one run or one study."""
+    from cvq.paper.run_folder import run_files
+
     if out.exists() and not out.is_dir():
         raise StudyError(f"--out {out}: exists and is not a folder")
+    found = run_files(out)
+    if found:
+        raise StudyError(f"--out {out}: holds the files of a `cvq reproduce` run ({found[0].name}, ...); "
+                         f"choose another folder")
     created = [p for p in [*reversed(out.parents), out, out / "runs"] if not p.exists()]
     try:
         (out / "runs").mkdir(parents=True, exist_ok=True)
