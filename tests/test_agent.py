@@ -479,3 +479,16 @@ def test_observe_refuses_bad_arguments_at_once_and_loses_nothing(arg, call):
         tb = twin.observe(xs[k], twin.act(xs[k], explore=True), 1.0, xs[k + 1], k == 10)
         assert ta == tb
     np.testing.assert_array_equal(a.q, twin.q)
+
+
+@pytest.mark.parametrize("flatten", [False, True])
+def test_image_observations_are_refused_once_with_the_way_out(flatten):
+    """An image (or FlattenObservation's 168960 values) cannot be a grid's axes: say so, and
+    name a feature extractor such as BallChase's centroid mode, not the grid's axis limit."""
+    image = spaces.Box(0, 255, (220, 256, 3), np.uint8)
+    space = spaces.flatten_space(image) if flatten else image
+    with pytest.raises(ValueError) as e:
+        Agent(space, ACT)
+    msg = str(e.value)
+    assert msg.startswith("observation: ") and "168960 values" in msg and "feature extractor" in msg
+    assert "observation='centroid'" in msg and "FlattenObservation" not in msg and "axes; at most" not in msg

@@ -52,6 +52,8 @@ LEARNERS = {"cvq": _core.ContinuousQ, "tabular": _core.TabularQ}
 #: the state grid's interpolations (multilinear: eq. 2-3, the paper's)
 Interpolation = Literal["multilinear", "simplex"]
 _Self = TypeVar("_Self", bound="Agent")
+#: the most axes a state grid takes (the core's limit, ``MAX_AXES`` in src/grid.rs)
+MAX_STATE_AXES = 16
 
 
 def _spaces_of(first: Any, action_space: Any) -> Tuple[Any, Any]:
@@ -87,9 +89,23 @@ def _check_bounded(what: str, lo: np.ndarray, hi: np.ndarray) -> None:
             f"axis (e.g. the range the task visits); inputs outside them are clamped to the box.")
 
 
+def _check_not_an_image(space: Any) -> None:
+    """A grid has one axis per observation value, at most :data:`MAX_STATE_AXES`: an image (or a
+    flattened one) is refused here, with the way out, before any other check speaks of axes."""
+    size = int(np.prod(getattr(space, "shape", None) or (0,)))
+    if isinstance(space, spaces.Box) and size > MAX_STATE_AXES:
+        raise ValueError(
+            f"observation: {size} values per observation (shape {space.shape}) cannot be the axes of a "
+            f"grid of representative states (at most {MAX_STATE_AXES}); an image needs a feature "
+            f"extractor that turns it into a few values first, such as cvq/BallChase-v0's "
+            f"observation='centroid' (the ball's centroid in the image, 2 values)")
+
+
 def _grid(space: Any, low: Any, high: Any, num: Any, what: str, num_name: str,
           interpolation: Interpolation = "multilinear") -> _core.Grid:
     """A grid over a space's box; the core checks the numbers, this adds which argument."""
+    if what == "observation":
+        _check_not_an_image(space)
     lo, hi = box_bounds(space, what, low, high)
     try:
         return _core.Grid(lo, hi, num, interpolation=interpolation)
@@ -484,20 +500,14 @@ class Agent(SB3Protocol):
 
     def _take_spaces(self, observation_space: Any, action_space: Any, where: str) -> None:
         """Use the given spaces (None: keep the agent's) once they match the saved ones, or the
-        grids when none was saved."""
-        for what, given, mine, grid in (("observation", observation_space, self.observation_space, self.state_grid),
-                                        ("action", action_space, self.action_space, self.action_grid)):
-            if given is None:
-                continue
-            if mine is not None:
-                saved_spaces.check_same(given, mine, what, where)
-            elif what == "action":
-                self._actions.check_space(given, f"{where}: action_space")
-            if mine is None and not (what == "action" and self.discrete):
-                n = int(np.prod(getattr(given, "shape", None) or (0,)))
-                if n != int(grid.ndim):
-                    raise ValueError(f"{where}: the {what} space {given!r} has {n} values; the agent's "
-                                     f"{what} grid has {grid.ndim} axes")
+        grids when none was saved (see :func:`cvq.saved_spaces.check_given`)."""
+        saved_spaces.check_given(observation_space, self.observation_space, self.state_grid, "observation", where)
+        if action_space is not None and self.action_space is None:
+            self._actions.check_space(action_space, f"{where}: action_space")
+        if not self.discrete:
+            saved_spaces.check_given(action_space, self.action_space, self.action_grid, "action", where)
+        elif self.action_space is not None and action_space is not None:
+            saved_spaces.check_same(action_space, self.action_space, "action", where)
         self.observation_space = self.observation_space if observation_space is None else observation_space
         self.action_space = self.action_space if action_space is None else action_space
 

@@ -8,7 +8,7 @@ from typing import Any, Dict, Optional
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["describe", "rebuild", "check_same"]
+__all__ = ["describe", "rebuild", "check_same", "check_given"]
 
 
 def describe(space: Any) -> Optional[Dict[str, Any]]:
@@ -49,3 +49,17 @@ def check_same(given: Any, saved: Any, what: str, where: str) -> None:
         raise TypeError(f"{where}: the {what} space {given!r} is not of the kind the agent was saved with, {saved!r}")
     if given != saved:
         raise ValueError(f"{where}: the {what} space {given!r} is not the one the agent was saved with, {saved!r}")
+
+
+def check_given(given: Any, saved: Any, grid: Any, what: str, where: str) -> None:
+    """A space given to a loaded agent: the saved one (:func:`check_same`) if one was saved, else
+    of as many values as ``grid`` has axes (ValueError). None passes."""
+    if given is None:
+        return
+    if saved is not None:
+        check_same(given, saved, what, where)
+        return
+    n = int(np.prod(getattr(given, "shape", None) or (0,)))
+    if n != int(grid.ndim):
+        raise ValueError(f"{where}: the {what} space {given!r} has {n} values; the agent's {what} grid "
+                         f"has {grid.ndim} axes")
