@@ -1,4 +1,5 @@
 """cvq.Agent and cvq.data: grids from spaces, acting, online and offline learning, files."""
+import copy
 import numpy as np
 import pytest
 
@@ -294,10 +295,11 @@ def test_files_suffix_rule_folders_and_mode(tmp_path, what):
     import os
     obj = Agent(OBS, ACT, seed=1) if what == "agent" else _toy_data(20)
     cls = type(obj)
-    for name in ("x.zip", "x.pkl", "run.v2"):
-        with pytest.raises(ValueError, match=r"path: .*\.npz"):
-            obj.save(tmp_path / name)
-        assert not list(tmp_path.iterdir())  # nothing written
+    for name in ("rl_model_1000_steps.zip", "x.pkl", "run.v2"):  # the name given is the file written
+        assert obj.save(tmp_path / name) == tmp_path / name
+        assert isinstance(cls.load(tmp_path / name), cls)
+        (tmp_path / name).unlink()
+    assert not list(tmp_path.iterdir())
     assert obj.save(tmp_path / "Upper.NPZ") == tmp_path / "Upper.NPZ"
     deep = obj.save(tmp_path / "no" / "dir" / "yet" / what)
     assert deep == tmp_path / "no" / "dir" / "yet" / f"{what}.npz"
@@ -441,3 +443,52 @@ def test_rollout_resets_only_when_asked_and_holds_actions_per_interval(autoreset
         assert got[2].closed[0][1][4] is True and got[2].closed[0][2] == "terminal"
     else:
         assert all(s.closed == [] for s in got)
+
+
+# -- observe checks its arguments when called -------------------------------------------------
+def _observed(steps: int = 3):
+    a = Agent(OBS, ACT, seed=3, timing=True)
+    a.learner.q = np.random.default_rng(4).normal(size=a.q.shape)
+    xs = [np.array([20.0 + 2 * k, 110.0]) for k in range(12)]
+    for k in range(steps):  # an update interval left open, its action held
+        a.observe(xs[k], a.act(xs[k], explore=True), 0.5, xs[k + 1], False)
+    return a, xs
+
+
+@pytest.mark.parametrize("arg, call", [
+    ("reward", lambda a, x0, x1, u: a.observe(x0, u, float("nan"), x1, False)),
+    ("reward", lambda a, x0, x1, u: a.observe(x0, u, np.inf, x1, False)),
+    ("reward", lambda a, x0, x1, u: a.observe(x0, u, [1.0, 2.0], x1, False)),
+    ("action", lambda a, x0, x1, u: a.observe(x0, np.zeros(3), 0.0, x1, False)),
+    ("action", lambda a, x0, x1, u: a.observe(x0, np.array([np.nan, 0.0]), 0.0, x1, False)),
+    ("obs", lambda a, x0, x1, u: a.observe(np.zeros(3), u, 0.0, x1, False)),
+    ("obs", lambda a, x0, x1, u: a.observe(np.array([np.nan, 1.0]), u, 0.0, x1, False)),
+    ("next_obs", lambda a, x0, x1, u: a.observe(x0, u, 0.0, np.zeros((2, 2)), False)),
+    ("next_obs", lambda a, x0, x1, u: a.observe(x0, u, 0.0, [1.0, np.inf], False)),
+])
+def test_observe_refuses_bad_arguments_at_once_and_loses_nothing(arg, call):
+    a, xs = _observed()
+    twin = copy.deepcopy(a)  # the same agent, never given the bad call
+    held = a.act(xs[3], explore=True)
+    with pytest.raises(cvq.ArgumentError, match=rf"^{arg}: ") as e:
+        call(a, xs[3], xs[4], held)
+    assert e.value.arg == arg
+    np.testing.assert_array_equal(a.act(xs[3], explore=True), held)  # the held action is still the good one
+    for k in range(3, 11):  # and it learns on exactly as the twin does
+        ta = a.observe(xs[k], a.act(xs[k], explore=True), 1.0, xs[k + 1], k == 10)
+        tb = twin.observe(xs[k], twin.act(xs[k], explore=True), 1.0, xs[k + 1], k == 10)
+        assert ta == tb
+    np.testing.assert_array_equal(a.q, twin.q)
+
+
+@pytest.mark.parametrize("flatten", [False, True])
+def test_image_observations_are_refused_once_with_the_way_out(flatten):
+    """An image (or FlattenObservation's 168960 values) cannot be a grid's axes: say so, and
+    name a feature extractor such as BallChase's centroid mode, not the grid's axis limit."""
+    image = spaces.Box(0, 255, (220, 256, 3), np.uint8)
+    space = spaces.flatten_space(image) if flatten else image
+    with pytest.raises(ValueError) as e:
+        Agent(space, ACT)
+    msg = str(e.value)
+    assert msg.startswith("observation: ") and "168960 values" in msg and "feature extractor" in msg
+    assert "observation='centroid'" in msg and "FlattenObservation" not in msg and "axes; at most" not in msg
