@@ -14,8 +14,12 @@ areas (float32 rounding can put a pixel on the ball's outline on the other side 
 window: docs/environment.md). A second pass holds the ball at the goal (0.5 m ahead, the
 largest window an episode that reaches the goal renders). The ratios are of mean step times
 (throughput), by wall clock and by the thread's CPU time.
+A last pass steps the analytic BallChase and the analytic cvq/BallShoot-v0 in lockstep with
+the same random actions (each resetting when its own episode ends; BallShoot from its default
+starts, difficulty drawn) and prints the ratio of their mean step times (``--shoot-only`` runs
+this pass alone).
 Targets: rendered / analytic <= 2.5; the analytic step at least 5,000 steps/s through
-gymnasium.make (wrappers included).
+gymnasium.make (wrappers included); the analytic BallShoot step at most 1.5x BallChase's.
 """
 from __future__ import annotations
 
@@ -28,7 +32,7 @@ import gymnasium as gym
 import numpy as np
 
 import cvq  # noqa: F401  (registers the env)
-from cvq.envs import ENV_ID
+from cvq.envs import ENV_ID, SHOOT_ENV_ID
 
 MODES = ("window", "full", "analytic")
 
@@ -100,15 +104,46 @@ def report(title: str, times: dict[str, dict[str, list[float]]], dev: np.ndarray
           f"{dev[:, 1].mean():.2e} px")
 
 
+def shoot_against_chase(steps: int, seed: int) -> None:
+    """Mean step times of the analytic BallShoot and BallChase envs in lockstep, and their
+    ratio, by both clocks."""
+    rng = np.random.default_rng(seed)
+    envs = {"chase": gym.make(ENV_ID, camera="analytic"),
+            "shoot": gym.make(SHOOT_ENV_ID, camera="analytic")}
+    times: dict[str, dict[str, float]] = {c: {m: 0.0 for m in envs} for c in CLOCKS}
+    for env in envs.values():
+        env.reset(seed=seed)
+    for a in rng.uniform(-1, 1, (steps, 2)).astype(np.float32):
+        for m, env in envs.items():
+            t = {c: clock() for c, clock in CLOCKS.items()}
+            _, _, term, trunc, _ = env.step(a)
+            for c, clock in CLOCKS.items():
+                times[c][m] += clock() - t[c]
+            if term or trunc:
+                env.reset()
+    for env in envs.values():
+        env.close()
+    print(f"analytic BallShoot against analytic BallChase ({steps} steps each)")
+    for c in CLOCKS:
+        chase, shoot = (1e6 * times[c][m] / steps for m in ("chase", "shoot"))
+        print(f"  {c}: chase {chase:7.1f} us, shoot {shoot:7.1f} us, shoot / chase "
+              f"{shoot / chase:.2f}x (target <= 1.5)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=600)
     ap.add_argument("--analytic-steps", type=int, default=20000)
+    ap.add_argument("--shoot-steps", type=int, default=5000)
+    ap.add_argument("--shoot-only", action="store_true")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"load average {load:.2f} on {os.cpu_count()} cores")
+    if args.shoot_only:
+        shoot_against_chase(args.shoot_steps, args.seed)
+        return
 
     envs = make_envs()
     lockstep(envs, rng.uniform(-1, 1, (20, 2)).astype(np.float32), args.seed)  # warm up
@@ -141,6 +176,7 @@ def main() -> None:
     env.close()
     rate = len(actions) / t_step
     print(f"analytic step alone: {1e6 / rate:7.1f} us, {rate:,.0f} steps/s (target >= 5,000)")
+    shoot_against_chase(args.shoot_steps, args.seed)
 
 
 if __name__ == "__main__":

@@ -870,6 +870,7 @@ class UpdateTiming:
 # ---------------------------------------------------------------------------------------------
 
 _BallTuple: TypeAlias = tuple[tuple[float, float], float, bool, bool]
+_PanelTuple: TypeAlias = tuple[tuple[float, float], float, float, bool, bool]
 """(centroid (x, y) px, area px, visible, fully_in_view): the fields of ``cvq.envs.camera.BallImage``."""
 
 _Vec3: TypeAlias = Sequence[float] | NDArray[np.floating]
@@ -1024,6 +1025,30 @@ class Camera:
 
         Returns:
             ``((x, y), area, visible, fully_in_view)`` with ``fully_in_view`` False.
+        """
+
+    def project_panel(self, base_position: _Vec3, base_rotation: Sequence[float],
+                      corners_world: Sequence[_Vec3], base_height: float = 0.0) -> _PanelTuple:
+        """The image of a planar polygon in the world (the goal's panel), as colour
+        segmentation of a rendered frame would see it.
+
+        The corners go to the robot frame (as :func:`ball_in_robot_frame`) and to the camera
+        frame; the polygon is clipped to the depth range [near, far] and projected (a planar
+        rectangle images to a quadrilateral), clipped to the image rectangle
+        (Sutherland-Hodgman), and its area centroid, area and x extent are taken. Nothing in
+        front of it is modelled: a ball hiding part of the panel changes the rendered region,
+        not this one.
+
+        Args:
+            base_position: the base link's world position, 3 numbers.
+            base_rotation: its rotation matrix, row-major (``getMatrixFromQuaternion``).
+            corners_world: the polygon's vertices in order around it, each 3 numbers (world).
+            base_height: the height of the base link's origin above the robot frame's.
+
+        Returns:
+            ``((x, y), area, width, visible, fully_in_view)``: the area centroid (px), the area
+            (px), the width along the image x axis (px), whether any of it is in view, whether
+            all of it is. A NaN corner or nothing left after clipping is not visible.
         """
 
     def view_matrix(self, base_position: _Vec3, base_rotation: Sequence[float],

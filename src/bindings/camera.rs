@@ -12,7 +12,7 @@ use pyo3::prelude::*;
 
 use super::{rows_out, Floats};
 use crate::input::{shape_str, ArrayRef, Layout};
-use crate::vision::{self, BallImage, Camera, CameraParams, PixelBox, Window};
+use crate::vision::{self, BallImage, Camera, CameraParams, PanelImage, PixelBox, Window};
 
 /// What Python's `cvq.camera.BallImage` is built from: (centroid, area, visible, fully_in_view).
 type BallTuple = ((f64, f64), f64, bool, bool);
@@ -23,6 +23,20 @@ fn ball_tuple(b: BallImage) -> BallTuple {
         b.area,
         b.visible,
         b.fully_in_view,
+    )
+}
+
+/// What Python's `cvq.envs.camera.GoalImage` is built from: (centroid, area, width, visible,
+/// fully_in_view).
+type PanelTuple = ((f64, f64), f64, f64, bool, bool);
+
+fn panel_tuple(g: PanelImage) -> PanelTuple {
+    (
+        (g.centroid.x, g.centroid.y),
+        g.area,
+        g.width,
+        g.visible,
+        g.fully_in_view,
     )
 }
 
@@ -215,6 +229,24 @@ impl PyCamera {
             v_max,
         });
         ball_tuple(self.inner.rasterise(&Point3::from(ball_camera), bounds))
+    }
+
+    #[doc = pydoc!("Camera.project_panel")]
+    #[pyo3(signature = (base_position, base_rotation, corners_world, base_height = 0.0))]
+    fn project_panel(
+        &self,
+        base_position: [f64; 3],
+        base_rotation: [f64; 9],
+        corners_world: Vec<[f64; 3]>,
+        base_height: f64,
+    ) -> PanelTuple {
+        let corners: Vec<Point3<f64>> = corners_world.into_iter().map(Point3::from).collect();
+        panel_tuple(self.inner.project_panel(
+            &Point3::from(base_position),
+            &rotation(base_rotation),
+            base_height,
+            &corners,
+        ))
     }
 
     #[doc = pydoc!("Camera.view_matrix")]

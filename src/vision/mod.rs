@@ -18,10 +18,12 @@
 //! By concept: `optics` (the design values, intrinsics and pose: [`Camera`]), `sphere` (the
 //! ball's elliptical image and pixel sampling), `window` (the part of the frame that can hold
 //! the ball), `matrices` (pybullet's view and projection matrices, the robot and world
-//! frames) and `segment` (colour segmentation of rendered frames). A few formulas keep a fixed
+//! frames), `segment` (colour segmentation of rendered frames) and `goal` (the goal's panel, a
+//! planar polygon, clipped and projected). A few formulas keep a fixed
 //! order of operations, so that seeded episodes give the same observations bit for bit; the
 //! comments say where.
 
+mod goal;
 mod matrices;
 mod optics;
 mod segment;
@@ -30,6 +32,7 @@ mod sphere;
 mod testing;
 mod window;
 
+pub use goal::PanelImage;
 pub use matrices::{ball_in_robot_frame, ground_point, planar_to_world};
 pub use optics::{Camera, CameraParams, MAX_SIDE};
 pub use segment::{segment_ball, segment_window};

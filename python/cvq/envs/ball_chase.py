@@ -7,27 +7,23 @@ ball, the goal test, reward, termination and the random start), composed by
 """
 from __future__ import annotations
 
-import math
-import time
-from collections.abc import Mapping
 from typing import Any, SupportsFloat
 
-import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from cvq.envs.camera import CameraModel, ball_in_robot_frame, ground_point
+from cvq.envs.base import RobotEnv
+from cvq.envs.camera import CameraModel
 from cvq.envs import CAMERA_MODES, GOAL, OBSERVATION_MODES
-from cvq.envs.rendering import Pose, RenderedCamera
+from cvq.envs.rendering import RenderedCamera
 from cvq.envs.robot import DiffDriveRobot
-from cvq.envs.sim import Sim
 from cvq.envs.task import BallChaseTask, real
 
 __all__ = ["BallChaseEnv", "BallChaseTask", "DiffDriveRobot"]
 
 
-class BallChaseEnv(gym.Env):
+class BallChaseEnv(RobotEnv):
     """
     ## Description
 
@@ -169,18 +165,7 @@ class BallChaseEnv(gym.Env):
     * v0: initial version.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
-
-    FRAME_DT = 1.0 / 30.0
-    SUBSTEPS = 4  # 1/120 s physics steps: 8 would halve the analytic step rate
-    SOLVER_ITERATIONS = 20  # the default 50 doubles the step cost for no visible change
-    SETTLE_STEPS = 120  # single sub-steps for the robot to come to rest on its wheels
     GOAL = GOAL
-    # the third-person view (render()) and the GUI's camera: from 1.8 m behind the robot and
-    # 1.3 m up, looking at the floor 1 m ahead of it
-    CHASE_LOOK_AHEAD = 1.0
-    CHASE_DISTANCE = 3.09
-    CHASE_PITCH_DEG = -24.9
 
     def __init__(
         self,
@@ -197,9 +182,7 @@ class BallChaseEnv(gym.Env):
             raise ValueError(f"camera must be one of {CAMERA_MODES}, got {camera!r}")
         if observation not in OBSERVATION_MODES:
             raise ValueError(f"observation must be one of {OBSERVATION_MODES}, got {observation!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of "
-                             f"{self.metadata['render_modes']}, got {render_mode!r}")
+        self._check_render_mode(render_mode)
         self.render_mode = render_mode
         self.camera_mode = camera
         self.observation_mode = observation
@@ -223,13 +206,7 @@ class BallChaseEnv(gym.Env):
                                   start_distance_range=start_distance_range,
                                   start_bearing_range=start_bearing_range,
                                   terminate_on_goal=terminate_on_goal)
-        self.sim = Sim(render_mode == "human", time_step=self.FRAME_DT, substeps=self.SUBSTEPS,
-                       solver_iterations=self.SOLVER_ITERATIONS)
-        self.sim.load("floor.urdf", fixed=True, lateralFriction=1.0)
-        self.robot = DiffDriveRobot(self.sim)
-        self.task.load(self.sim)
-        self.sim.settle(self.SETTLE_STEPS)
-        self.robot.settled()
+        self._open_scene(render_mode, self.task.load)
         self.task.rest(self.robot)
 
         self._renderer = RenderedCamera(self.sim, cam, self.task.BALL_ASSET)
@@ -267,16 +244,7 @@ class BallChaseEnv(gym.Env):
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-        super().reset(seed=seed)
-        self.sim.require()
-        if options is None:
-            options = {}
-        elif not isinstance(options, Mapping):
-            raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
-        unknown = set(options) - {"ball_distance", "ball_bearing"}
-        if unknown:
-            raise ValueError(f"unknown reset options {sorted(unknown)}; known: "
-                             f"'ball_distance', 'ball_bearing'")
+        options = self._reset_options(seed, options, ("ball_distance", "ball_bearing"))
         distance = options.get("ball_distance")
         bearing = options.get("ball_bearing")
         if distance is not None:
@@ -294,79 +262,12 @@ class BallChaseEnv(gym.Env):
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
-        # the action a policy or cvq's collection sends, a float32 or float64 array of shape
-        # (2,), skips the generic checks: tolist() gives the same doubles as asarray(float64),
-        # and a NaN (x != x) takes the generic path to its error
-        if type(action) is np.ndarray and action.shape == (2,) and action.dtype.char in "fd":
-            left, right = action.tolist()
-            if left != left or right != right:
-                left, right = self._checked_action(action)
-        else:
-            left, right = self._checked_action(action)
-        self.sim.require()
-        self.robot.drive(min(max(left, -1.0), 1.0), min(max(right, -1.0), 1.0))
-        self.sim.step()  # SUBSTEPS internal steps of FRAME_DT / SUBSTEPS
+        self._drive(action)
         obs, info = self._observe()
         goal, lost = info["goal_reached"], info["ball_lost"]
         if self.render_mode == "human":
             self.render()
         return obs, self.task.reward(goal, lost), self.task.terminated(goal, lost), False, info
-
-    @staticmethod
-    def _checked_action(action: Any) -> tuple[float, float]:
-        """(left, right) of any action :meth:`step` accepts, or TypeError / ValueError."""
-        if action is None:
-            raise TypeError("action must be two numbers (left, right wheel torque), got None")
-        if isinstance(action, np.ndarray) and action.dtype.kind == "c":
-            raise TypeError(f"action must be real, got a {action.dtype} array")
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise TypeError(f"action must be two numbers (left, right wheel torque), got "
-                            f"{action!r}") from None
-        if a.shape != (2,):
-            a = a.reshape(-1)
-            if a.shape != (2,):
-                raise ValueError(f"action must have 2 elements, got shape {np.shape(action)}")
-        if np.isnan(a).any():
-            raise ValueError(f"action contains NaN: {action!r}")
-        return float(a[0]), float(a[1])
-
-    def render(self) -> NDArray[np.uint8] | None:
-        if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; pass render_mode= to "
-                            "gymnasium.make")
-            return None
-        sim = self.sim
-        sim.require()
-        pos = sim.base_pose(self.robot.body)[0]
-        heading = self.robot.heading()
-        target = (*ground_point((pos[0], pos[1]), heading, self.CHASE_LOOK_AHEAD, 0.0), 0.0)
-        yaw = math.degrees(heading) - 90.0  # pybullet's camera yaw 0 looks along +y
-        if self.render_mode == "human":
-            sim.point_gui_camera(target, yaw, self.CHASE_DISTANCE, self.CHASE_PITCH_DEG)
-            # pace at render_fps so the motion plays in real time
-            wait = 1.0 / self.metadata["render_fps"] - (time.perf_counter() - self._last_render_time)
-            if wait > 0:
-                time.sleep(wait)
-            self._last_render_time = time.perf_counter()
-            return None
-        W, H = 320, 240
-        view = sim.chase_view(target, yaw, self.CHASE_DISTANCE, self.CHASE_PITCH_DEG)
-        proj = sim.require().computeProjectionMatrixFOV(50.0, W / H, 0.05, 30.0)
-        frame = np.array(sim.image(W, H, view, proj)[..., :3])
-        inset = self.camera_image()[::2, ::2]
-        h, w = inset.shape[:2]
-        frame[2:2 + h, W - 2 - w:W - 2] = inset
-        frame[1, W - 3 - w:W - 1] = 255
-        frame[2 + h, W - 3 - w:W - 1] = 255
-        frame[1:3 + h, W - 3 - w] = 255
-        frame[1:3 + h, W - 2] = 255
-        return frame
-
-    def close(self) -> None:
-        self._renderer.close()
-        self.sim.close()
 
     # ------------------------------------------------------------------ extras
     def place_ball(self, distance: float, bearing: float) -> None:
@@ -383,12 +284,6 @@ class BallChaseEnv(gym.Env):
         (x forward, y left), at most ``BallChaseTask.MAX_PUSH_SPEED`` m/s."""
         self.task.push_ball(self.robot, velocity_xy)
 
-    def camera_image(self) -> NDArray[np.uint8]:
-        """The robot camera's current (220, 256, 3) uint8 RGB image (a copy)."""
-        if self._image is None:
-            self._image = self._render_camera()
-        return self._image[..., :3].copy()
-
     def widest_bearing(self, distance: float) -> float:
         """The widest bearing (degrees, to the left) at which ``reset(options={"ball_distance":
         distance, "ball_bearing": ...})`` shows the ball at least in part; a wider one is
@@ -401,25 +296,6 @@ class BallChaseEnv(gym.Env):
         return self._poses()[0]
 
     # ------------------------------------------------------------------ internals
-    def _camera_view(self) -> list[float]:
-        """The view matrix of the robot's camera at the current pose."""
-        pos, _, rot = self.robot.pose()
-        return self.camera.core.view_matrix(pos, rot, self.robot.base_height)
-
-    def _render_camera(self) -> NDArray[np.uint8]:
-        return self._renderer.frame(self._camera_view())
-
-    def _poses(self) -> tuple[tuple[float, float, float], tuple[float, float, float],
-                              Pose]:
-        """(ball centre in the robot frame, robot (x, y, yaw) in the world, the ball's pose in
-        the world as pybullet reports it)."""
-        sim = self.sim
-        pos, orn, rot = self.robot.pose()
-        ball = sim.base_pose(self.task.ball)
-        in_robot = ball_in_robot_frame(pos, rot, ball[0], self.robot.base_height)
-        yaw = sim.euler(orn)[2]
-        return in_robot, (pos[0], pos[1], yaw), ball
-
     def _observe(self) -> tuple[Any, dict[str, Any]]:
         ball_robot, robot_pose, ball_pose = self._poses()
         # a whole frame whenever an image is asked for; the rendered centroid alone needs only

@@ -40,7 +40,8 @@ from numpy.typing import ArrayLike, NDArray
 from cvq import _core
 from cvq._core import ball_in_robot_frame, ground_point, planar_to_world
 
-__all__ = ["BallImage", "CameraModel", "Window", "segment_ball", "segment_window",
+__all__ = ["BallImage", "CameraModel", "GoalImage", "Window", "segment_ball", "segment_goal",
+           "segment_window",
            "DEFAULT_CAMERA", "ball_in_robot_frame", "ground_point", "planar_to_world"]
 
 _Vec3 = Union[Sequence[float], NDArray[np.floating]]
@@ -56,6 +57,18 @@ class BallImage(NamedTuple):
 
     centroid: tuple[float, float]
     area: float
+    visible: bool
+    fully_in_view: bool
+
+
+class GoalImage(NamedTuple):
+    """What colour segmentation reports about the goal's panel: ``centroid`` (x, y) px
+    (meaningless when not visible), ``area`` px, ``width`` (its extent along the image's x
+    axis, px), ``visible`` and ``fully_in_view``."""
+
+    centroid: tuple[float, float]
+    area: float
+    width: float
     visible: bool
     fully_in_view: bool
 
@@ -182,6 +195,16 @@ class CameraModel:
         frame can tell (an image that is not an ellipse, a ball beyond the far plane)."""
         return self.core.ball_out_of_sight(ball_robot, margin)
 
+    # ---------------------------------------------------------------- the goal
+    def project_panel(self, base_position: _Vec3, base_rotation: Sequence[float],
+                      corners_world: Sequence[_Vec3], base_height: float = 0.0) -> GoalImage:
+        """The image of the planar polygon ``corners_world`` (the goal's panel, world frame)
+        seen from the robot's base pose (position, row-major rotation matrix) and
+        ``base_height``: projected to a polygon, clipped to the image, its area centroid, area
+        and width, as segmentation of an unobstructed rendered frame would see it."""
+        return GoalImage._make(self.core.project_panel(base_position, base_rotation,
+                                                       corners_world, base_height))
+
     # ---------------------------------------------------------------- pybullet
     def view_matrix(self, base_position: _Vec3, base_orientation: Sequence[float],
                     base_height: float = 0.0) -> list[float]:
@@ -243,3 +266,34 @@ def segment_window(rgb: NDArray[np.uint8], window: Window,
     only the whole frame can tell)."""
     ball, edge = _core.segment_window(rgb, window[:4], frame)
     return _ball_image(ball), edge
+
+
+#: no pixel of the goal
+NO_GOAL = GoalImage((0.0, 0.0), 0.0, 0.0, False, False)
+
+
+def segment_goal(rgb: NDArray[np.uint8]) -> GoalImage:
+    """Find the yellow goal panel in an (H, W, 3) or (H, W, 4) uint8 image by its colour.
+
+    A pixel is goal when red and green are strong and close and blue is weak: ``R >= 40``,
+    ``0.75 R <= G <= 1.15 R``, ``B <= 0.35 R`` (integer arithmetic). The orange ball has
+    G about 0.45 R, the floor and the sky B about R: both far from the rule's edges, under any
+    shading that scales the channels alike. The centroid is (mean column + 0.5, mean row +
+    0.5) of the goal pixels, the width the span of their columns, ``fully_in_view`` true when
+    none touches the image border.
+    """
+    img = np.asarray(rgb)
+    if img.dtype != np.uint8:
+        raise TypeError(f"rgb must be a uint8 image, got dtype {img.dtype}")
+    if img.ndim != 3 or img.shape[2] not in (3, 4):
+        raise ValueError(f"rgb must have shape (H, W, 3) or (H, W, 4), got {img.shape}")
+    r, g, b = (img[..., k].astype(np.int32) for k in range(3))
+    mask = (r >= 40) & (20 * g >= 15 * r) & (20 * g <= 23 * r) & (20 * b <= 7 * r)
+    rows, cols = np.nonzero(mask)
+    if rows.size == 0:
+        return NO_GOAL
+    h, w = mask.shape
+    border = bool(rows.min() == 0 or cols.min() == 0 or rows.max() == h - 1
+                  or cols.max() == w - 1)
+    return GoalImage((float(cols.mean()) + 0.5, float(rows.mean()) + 0.5), float(rows.size),
+                     float(cols.max() + 1 - cols.min()), True, not border)

@@ -13,7 +13,10 @@ from cvq.envs.camera import (BallImage, CameraModel, ball_in_robot_frame, ground
 from cvq.envs.robot import DiffDriveRobot
 from cvq.envs.sim import Sim
 
-__all__ = ["BallChaseTask", "real"]
+__all__ = ["BallChaseTask", "BALL_ASSET", "load_ball", "real"]
+
+#: the ball's URDF (the renderer's ball stage loads it too)
+BALL_ASSET = "ball.urdf"
 
 
 def real(name: str, value: Any) -> float:
@@ -30,11 +33,19 @@ def real(name: str, value: Any) -> float:
     return v
 
 
+def load_ball(sim: Sim, camera: CameraModel) -> int:
+    """The ball put into ``sim``'s scene, parked far away (a reset moves it into place): a
+    little rolling friction and damping, so that a pushed ball slows down and stops."""
+    return sim.load(BALL_ASSET, (40.0, 40.0, camera.ball_radius),
+                    lateralFriction=0.5, rollingFriction=0.003, spinningFriction=0.001,
+                    restitution=0.3, linearDamping=0.05, angularDamping=0.05)
+
+
 class BallChaseTask:
     """The task: the ball (``assets/ball.urdf``), the goal test, reward, termination and the
     random start; see :class:`BallChaseEnv` for what each argument means."""
 
-    BALL_ASSET = "ball.urdf"  # the renderer's ball stage loads it too
+    BALL_ASSET = BALL_ASSET
     MIN_BALL_DISTANCE = 0.3  # closer and the ball would overlap the robot's body
     WIDEST_BEARING_STEPS = 30  # bisection steps of widest_bearing: 90 / 2^30 degrees
     MAX_PUSH_SPEED = 30.0  # m/s, a hard kick; far beyond it the physics breaks down
@@ -79,10 +90,7 @@ class BallChaseTask:
         """Put the ball into ``sim``'s scene, parked far away while the robot settles (a reset
         moves it into place)."""
         self.sim = sim
-        self.ball = sim.load(self.BALL_ASSET, (40.0, 40.0, self.camera.ball_radius),
-                             lateralFriction=0.5, rollingFriction=0.003,
-                             spinningFriction=0.001, restitution=0.3, linearDamping=0.05,
-                             angularDamping=0.05)
+        self.ball = load_ball(sim, self.camera)
 
     def rest(self, robot: DiffDriveRobot) -> None:
         """Record the robot's pose at rest, where every reset puts it, once the scene has
