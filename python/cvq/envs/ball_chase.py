@@ -256,17 +256,12 @@ class BallChaseEnv(RobotEnv):
         self.sim.restore()
         self._last_centroid = (0.0, 0.0)
         self.place_ball(distance, bearing)
-        obs, info = self._observe()
-        if self.render_mode == "human":
-            self.render()
-        return obs, info
+        return self._frame()
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         self._drive(action)
-        obs, info = self._observe()
+        obs, info = self._frame()
         goal, lost = info["goal_reached"], info["ball_lost"]
-        if self.render_mode == "human":
-            self.render()
         return obs, self.task.reward(goal, lost), self.task.terminated(goal, lost), False, info
 
     # ------------------------------------------------------------------ extras

@@ -162,17 +162,13 @@ class BallShootEnv(RobotEnv):
         self.sim.restore()
         self.task.place(self.robot, ball, robot, heading)
         self._last = [None, None]
-        obs, info = self._observe()
+        obs, info = self._frame()
         info["difficulty"] = difficulty
-        if self.render_mode == "human":
-            self.render()
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         self._drive(action)
-        obs, info = self._observe()
-        if self.render_mode == "human":
-            self.render()
+        obs, info = self._frame()
         end = info["end"]
         return obs, float(end == GOAL_SCORED), end is not None, False, info
 

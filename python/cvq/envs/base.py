@@ -46,6 +46,7 @@ class RobotEnv(gym.Env):
     _renderer: RenderedCamera
     _image: NDArray[np.uint8] | None
     _last_render_time: float
+    _observe: Callable[[], tuple[Any, dict[str, Any]]]
 
     def _check_render_mode(self, render_mode: str | None) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -77,6 +78,14 @@ class RobotEnv(gym.Env):
             raise ValueError(f"unknown reset options {sorted(unknown)}; known: "
                              + ", ".join(repr(k) for k in known))
         return options
+
+    def _frame(self) -> tuple[Any, dict[str, Any]]:
+        """The observation and info of the current frame (the subclass's ``_observe``), shown
+        in the GUI when there is one."""
+        obs, info = self._observe()
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
 
     def _drive(self, action: Any) -> None:
         """One frame of the wheel torques of ``action`` (clipped to [-1, 1])."""
