@@ -75,6 +75,14 @@ def test_check_env(camera: str, render_mode: str | None) -> None:
     e.close()
 
 
+def test_sb3_check_env() -> None:
+    env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    for camera in ("analytic", "render"):
+        e = BallShootEnv(camera=camera)
+        env_checker.check_env(e)
+        e.close()
+
+
 def test_goal_line_geometry(env: BallShootEnv) -> None:
     task = env.task
     # between the posts, on and past the line: a goal; beside the posts or behind: out

@@ -244,9 +244,9 @@ class BallChaseEnv(RobotEnv):
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-        options = self._reset_options(seed, options, ("ball_distance", "ball_bearing"))
-        distance = options.get("ball_distance")
-        bearing = options.get("ball_bearing")
+        opts = self._reset_options(seed, options, ("ball_distance", "ball_bearing"))
+        distance = opts.get("ball_distance")
+        bearing = opts.get("ball_bearing")
         if distance is not None:
             distance = self.task.check_distance("options['ball_distance']", distance)
         if bearing is not None:

@@ -142,15 +142,15 @@ class BallShootEnv(RobotEnv):
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-        options = self._reset_options(seed, options, _OPTIONS)
-        difficulty = options.get("difficulty")
+        opts = self._reset_options(seed, options, _OPTIONS)
+        difficulty = opts.get("difficulty")
         difficulty = (float(self.np_random.uniform(0.0, 1.0)) if difficulty is None
                       else self.task.check_difficulty(difficulty))
         ball, robot, heading = self.task.sample_start(self.np_random, difficulty)
-        if options.get("ball_position") is not None:
-            ball = self.task.check_point("options['ball_position']", options["ball_position"])
-        if options.get("robot_pose") is not None:
-            pose = options["robot_pose"]
+        if opts.get("ball_position") is not None:
+            ball = self.task.check_point("options['ball_position']", opts["ball_position"])
+        if opts.get("robot_pose") is not None:
+            pose = opts["robot_pose"]
             if isinstance(pose, (str, bytes)) or not hasattr(pose, "__len__") or len(pose) != 3:
                 raise TypeError(f"options['robot_pose'] must be (x, y, heading), got {pose!r}")
             robot = self.task.check_point("options['robot_pose']", pose[:2])
