@@ -3,7 +3,8 @@
 
 The constants every user of the env shares live here: ``ENV_ID``, ``MAX_EPISODE_STEPS``,
 ``IMAGE_SIZE`` (width, height) = (256, 220) of the robot's camera image, and ``GOAL`` =
-(128.0, 110.0), the image centre, where the task wants the ball's centroid.
+(128.0, 110.0), the image centre, where the task wants the ball's centroid; BallShoot's
+``SHOOT_ENV_ID`` and ``SHOOT_MAX_EPISODE_STEPS``.
 """
 from __future__ import annotations
 
