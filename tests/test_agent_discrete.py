@@ -3,6 +3,7 @@ set Grid.discrete(n), integer actions in SB3's shapes, learning, files; simplex 
 unbounded observations."""
 from __future__ import annotations
 
+import copy
 import pickle
 
 import numpy as np
@@ -16,6 +17,7 @@ import cvq  # noqa: E402
 from cvq import refinement  # noqa: E402
 from cvq.agent import Agent  # noqa: E402
 from cvq.data import collect, np_random  # noqa: E402
+from loops import bounded  # noqa: E402
 
 # CartPole-v1's velocities (axes 1 and 3) are unbounded: bounds that cover what the task visits
 LOW, HIGH = [-2.4, -3.0, -0.21, -3.5], [2.4, 3.0, 0.21, 3.5]
@@ -172,7 +174,7 @@ def success_rate(agent, seeds=range(100, 120)) -> float:
     env, wins = Chain(), 0
     for s in seeds:
         obs, _ = env.reset(seed=s)
-        while True:
+        for _ in bounded(101, "a Chain episode's end"):  # truncated at 100 frames
             obs, _, term, trunc, _ = env.step(agent.predict(obs)[0])
             if term or trunc:
                 wins += bool(term)
@@ -193,13 +195,11 @@ def pole_up(policy, seeds) -> float:
     return float(np.mean(lengths))
 
 
-def test_cartpole_offline_from_random_data_keeps_the_pole_up():
+def test_cartpole_offline_from_random_data_keeps_the_pole_up(fitted_cartpole_agent):
     """Fitted offline on 10k frames of random actions. Measured with this protocol on seeds
     100-109 (evaluation starts 1000 + 10 seed ...): mean length 298, lowest 185; random actions
     23 (200 episodes). The threshold, 100, was set from those before running seed 0."""
-    a = cartpole_agent(gamma=0.95, timing=False)
-    data = collect(gym.make("CartPole-v1"), 10_000, seed=0, timing=False)
-    a.fit(data, max_sweeps=100)
+    a = fitted_cartpole_agent
     space = gym.make("CartPole-v1").action_space
     space.seed(0)
     starts = range(1000, 1010)
@@ -288,13 +288,12 @@ def test_agent_refine_with_discrete_actions_and_a_simplex_grid():
     assert a.predict(data.x[:5])[0].dtype == np.int64
 
 
-# -- files, pickling --------------------------------------------------------------------------
+# -- pickling -----------------------------------------------------------------------------
 @pytest.mark.parametrize("interpolation", ["multilinear", "simplex"])
-def test_save_load_and_pickle_round_trip(tmp_path, interpolation):
+def test_pickle_and_deepcopy_round_trip(interpolation):
     a = Agent(Chain(), state_num=9, seed=0, interpolation=interpolation).learn(Chain(), 2000)
     x = np.linspace(0, 1, 23).reshape(-1, 1)
-    for b in (Agent.load(a.save(tmp_path / "chain")), Agent.load(tmp_path / "chain.npz", Chain.observation_space,
-                                                                   Chain.action_space), pickle.loads(pickle.dumps(a))):
+    for b in (pickle.loads(pickle.dumps(a)), copy.deepcopy(a)):
         assert b.discrete and b.interpolation == interpolation and repr(b) == repr(a)
         np.testing.assert_array_equal(b.q, a.q)
         np.testing.assert_array_equal(b.predict(x)[0], a.predict(x)[0])

@@ -2,6 +2,8 @@
 schedule, sweep by sweep, and what the schedule is for: entries that average their targets."""
 from __future__ import annotations
 
+import copy
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -85,17 +87,14 @@ def test_bad_data_leaves_alpha_and_table_alone():
     np.testing.assert_array_equal(l.q, before)
 
 
-def test_agent_anneal_records_and_persists(tmp_path):
+def test_agent_anneal_records_its_schedule():
     obs = gym.spaces.Box(0.0, 1.0, (2,), np.float64)
     act = gym.spaces.Box(-1.0, 1.0, (2,), np.float64)
     agent = cvq.Agent(obs, act, state_num=6, action_num=3, seed=0, alpha=0.3, gamma=0.8)
     D = data()
     agent.fit(D, max_sweeps=20)
-    twin = cvq.Agent.load(agent.save(tmp_path / "a.npz"))
+    twin = copy.deepcopy(agent)
     h = agent.anneal(D, halvings=2, every=3, tail=4)
     assert agent.history["anneal"] is h and h["sweeps"] == 10
     literal(twin.learner, *D, halvings=2, every=3, tail=4)
     np.testing.assert_array_equal(agent.learner.q, twin.learner.q)
-    back = cvq.Agent.load(agent.save(tmp_path / "b.npz"))
-    assert back.history["anneal"]["alpha"] == h["alpha"]
-    np.testing.assert_array_equal(back.learner.q, agent.learner.q)

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import cvq
+from loops import bounded
 from reference import RefContinuousQ, RefGrid, RefTabularQ
 
 TOL = 1e-12
@@ -768,30 +769,6 @@ def _assert_same_learner(a, b):
     assert np.array_equal(a.greedy_indices(), b.greedy_indices())
 
 
-@pytest.mark.parametrize("grid_kind", ["even", "points"])
-def test_save_load_round_trip(tmp_path, kind, grid_kind):
-    case = Case(7, 3, 2, grid_kind)
-    cls = LEARNERS[kind][0]
-    l = cls(case.g, case.ga, alpha=0.37, gamma=0.61)
-    X, U, R, Xn, T = case.transitions(50)
-    l.update_batch(X, U, R, Xn, T)
-    path = tmp_path / "model.npz"
-    assert cvq.save(l, str(path)) == path
-    assert path.exists()
-    for loaded in (cvq.load(str(path), cls), cvq.load(str(path)), cvq.load(path)):
-        _assert_same_learner(l, loaded)
-        Xq = case.states(10)
-        np.testing.assert_array_equal(loaded.greedy_action(Xq), l.greedy_action(Xq))
-        np.testing.assert_array_equal(loaded.max_q(Xq), l.max_q(Xq))
-    # a loaded learner keeps learning identically
-    a, b = cvq.load(path, cls), cvq.load(path, cls)
-    X2, U2, R2, Xn2, T2 = case.transitions(10)
-    l.update_batch(X2, U2, R2, Xn2, T2)
-    a.update_batch(X2, U2, R2, Xn2, T2)
-    np.testing.assert_array_equal(a.q, l.q)
-    assert np.array_equal(b.q, cvq.load(path).q)
-
-
 def test_load_picks_the_class(tmp_path):
     g, ga = small_grids()
     c, t = cvq.ContinuousQ(g, ga), cvq.TabularQ(g, ga)
@@ -989,7 +966,7 @@ def test_reading_while_another_thread_updates(kind):
 
     def reader():
         try:
-            while True:
+            for _ in bounded(10_000_000, "the writer's end"):
                 q = l.q
                 assert q.shape == (81, 25) and np.all(np.isfinite(q))
                 l.greedy_action([100.0, 100.0])
@@ -998,7 +975,7 @@ def test_reading_while_another_thread_updates(kind):
                 reads.append(1)
                 if stop.is_set():
                     break
-        except Exception as e:  # pragma: no cover - reported below
+        except BaseException as e:  # pragma: no cover - reported below (the bound's failure too)
             errors.append(e)
 
     def writer():
@@ -1023,38 +1000,52 @@ def test_reading_while_another_thread_updates(kind):
 
 
 # --------------------------------------------------------------------------------------------
-# UpdateTiming (paper 3.3), if the binding exists
+# UpdateTiming (paper 3.3): the binding. The rule's cases are src/timing.rs's tests.
 
-needs_timing = pytest.mark.skipif(not hasattr(cvq, "UpdateTiming"), reason="cvq.UpdateTiming not exposed")
-
-
-@needs_timing
-def test_update_timing_standing_state_fires_at_timeout():
+def test_update_timing_binding_steps_and_fire_times_agree():
     g = cvq.Grid([0.0, 0.0], [8.0, 8.0], [9, 9])
     t = cvq.UpdateTiming(g, timeout=30, hysteresis=0.01)
+    assert (t.timeout, t.hysteresis) == (30, 0.01)
     t.reset([3.2, 4.1])
+    assert t.dominant_vertex == 3 * 9 + 4 and t.reason is None
     fired = []
     for k in range(1, 100):
-        if t.step([3.2, 4.1]):
+        if t.step(np.array([3.2, 4.1], np.float32)):  # any float array, or a list
             fired.append(k)
             assert t.reason == "timeout" and t.frames_since_update == 0
     assert fired == [30, 60, 90]
-    traj = np.tile([3.2, 4.1], (100, 1))
-    ft = t.fire_times(traj)
+    ft = t.fire_times(np.tile([3.2, 4.1], (100, 1)))
     assert ft.dtype == np.int64 and ft.tolist() == [30, 60, 90]
+    assert t.step([3.2, 4.1], terminal=True) and t.reason == "terminal"
+    assert not t.step([3.2, 4.1]) and t.reason is None
 
 
-@needs_timing
-def test_update_timing_pass_and_terminal():
+def test_update_timing_arguments_and_pickling():
     g = cvq.Grid([0.0], [8.0], [9])
-    t = cvq.UpdateTiming(g, timeout=1000, hysteresis=0.0)
-    traj = np.linspace(2.2, 3.45, 41)[:, None]
-    closest = int(np.argmin(np.abs(traj[:, 0] - 3.0)))
-    assert t.fire_times(traj).tolist() == [closest + 1]
-    t.reset([3.0])
-    assert t.step([3.0], terminal=True) and t.reason == "terminal"
-    assert not t.step([3.0]) and t.reason is None
-    assert t.dominant_vertex == 3
-    for bad in (dict(timeout=0), dict(hysteresis=-1.0), dict(hysteresis=float("nan"))):
-        with pytest.raises(ValueError):
+    for bad, arg in ((dict(timeout=0), "timeout"), (dict(hysteresis=-1.0), "hysteresis"),
+                     (dict(hysteresis=float("nan")), "hysteresis")):
+        with pytest.raises(cvq.ArgumentError, match=arg):
             cvq.UpdateTiming(g, **bad)
+    t = cvq.UpdateTiming(g, timeout=5, hysteresis=0.0)
+    with pytest.raises(ValueError, match="x"):
+        t.reset([1.0, 2.0])
+    with pytest.raises(ValueError):
+        t.fire_times(np.zeros((4, 2)))
+    for back in (pickle.loads(pickle.dumps(t)), copy.deepcopy(t)):
+        assert (back.timeout, back.hysteresis, back.same_vertex) == (5, 0.0, False)
+    # a deep copy taken mid-interval goes on as the original does
+    t.reset([3.0])
+    t.step([3.0])
+    twin = copy.deepcopy(t)
+    assert twin.frames_since_update == 1
+    assert [twin.step([3.0]) for _ in range(6)] == [t.step([3.0]) for _ in range(6)] \
+        == [False, False, False, True, False, False]
+
+
+@pytest.mark.xfail(strict=True, reason="UpdateTiming.__reduce__ gives only the constructor's "
+                   "arguments: an unpickled timing has lost its open interval")
+def test_update_timing_pickle_keeps_the_open_interval():
+    t = cvq.UpdateTiming(cvq.Grid([0.0], [8.0], [9]), timeout=5, hysteresis=0.0)
+    t.reset([3.0])
+    t.step([3.0])
+    assert pickle.loads(pickle.dumps(t)).frames_since_update == 1

@@ -137,11 +137,10 @@ def test_a_set_is_no_state_grid_and_cannot_be_refined():
 
 
 @pytest.mark.parametrize("kind", sorted(LEARNERS))
-def test_persistence_and_pickling(tmp_path, kind):
+def test_pickling_and_a_damaged_state(kind):
     l, _ = make(kind, "simplex")
-    cvq.save(l, tmp_path / "l.npz")
     x = [0.4, 0.2, 4.0]
-    for back in (cvq.load(tmp_path / "l.npz"), pickle.loads(pickle.dumps(l)), copy.deepcopy(l)):
+    for back in (pickle.loads(pickle.dumps(l)), copy.deepcopy(l)):
         assert back.action_grid.is_discrete and back.state_grid.interpolation == "simplex"
         np.testing.assert_array_equal(back.q, l.q)
         assert int(back.greedy_action(x)) == int(l.greedy_action(x))

@@ -143,13 +143,12 @@ def test_state_persistence_pickle_and_old_states():
 
 
 @pytest.mark.parametrize("kind", sorted(LEARNERS))
-def test_learner_save_load_keeps_the_interpolation(tmp_path, kind):
+def test_learner_pickle_keeps_the_interpolation(kind):
     g = cvq.Grid([0, 0], [1, 1], [4, 3], interpolation="simplex")
     ga = cvq.Grid([-1], [1], [3], interpolation="simplex")
     l = LEARNERS[kind][0](g, ga)
     l.q = np.random.default_rng(1).normal(size=l.q.shape)
-    cvq.save(l, tmp_path / "l.npz")
-    for back in (cvq.load(tmp_path / "l.npz"), pickle.loads(pickle.dumps(l))):
+    for back in (pickle.loads(pickle.dumps(l)), copy.deepcopy(l)):
         assert back.state_grid.interpolation == "simplex" and back.action_grid.interpolation == "simplex"
         np.testing.assert_array_equal(back.q, l.q)
         x = [0.3, 0.6]

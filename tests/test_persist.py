@@ -70,30 +70,125 @@ def test_v1_agent_and_dataset_load():
     np.testing.assert_array_equal(d.x, _transitions()[0][:50])
 
 
-def test_every_kind_round_trips_through_one_format(tmp_path):
-    learner = cvq.TabularQ(cvq.Grid([0, 0], [1, 1], 3), cvq.Grid([-1], [1], 3))
-    learner.update([0.2, 0.3], [0.5], 1.0, [0.4, 0.1])
-    agent = Agent(OBS, ACT, seed=5)
-    agent.act([10, 10], explore=True)
-    data = Dataset(np.zeros((2, 2)), np.ones((2, 1)), [0, 1], np.zeros((2, 2)), [False, True], [0, 0], {"k": 1})
-    for obj, name in ((learner, "l"), (agent, "a"), (data, "d")):
-        path = cvq.save(obj, tmp_path / name)
-        assert path.name == f"{name}.npz"
-        with np.load(path) as z:
-            assert str(z["format"]).startswith("cvq.") and int(z["version"]) == cvq.persist.VERSION
-            assert str(z["cvq_version"]) == cvq.__version__
-        back = cvq.load(path)
-        assert type(back) is type(obj)
-        got, want = back.__getstate__(), obj.__getstate__()
-        assert got.keys() == want.keys()
-        for k in want:
-            assert np.array_equal(np.asarray(got[k]), np.asarray(want[k])), k
-    # the agent's generator continues where it was
-    again = cvq.load(tmp_path / "a.npz")
-    np.testing.assert_array_equal(again.act([10, 10], explore=True), agent.act([10, 10], explore=True))
+def _learner(cls, state_grid, action_grid):
+    learner = cls(state_grid, action_grid, alpha=0.37, gamma=0.61)
+    rng = np.random.default_rng(7)
+    learner.q = rng.normal(size=learner.q.shape)
+    return learner
+
+
+def _agent(obs, act, **kw):
+    agent = Agent(obs, act, seed=5, **kw)
+    agent.learner.q = np.random.default_rng(2).normal(size=agent.q.shape)
+    agent.act(np.asarray(agent.state_grid.low), explore=True)  # the generator moved on
+    return agent
+
+
+def _refined_agent():
+    from test_refine import switch_task
+
+    agent = Agent(spaces.Box(0.0, 1.0, (2,), np.float64), spaces.Box(-1.0, 1.0, (1,), np.float32),
+                  state_num=5, action_num=3, seed=0)
+    agent.refine(switch_task(2, k=1000), threshold=0.5, min_experiences=20)
+    assert not agent.state_grid.is_uniform and agent.history["refine"]["rounds"]
+    return agent
+
+
+def _annealed_agent():
+    from test_core_replay import data
+
+    agent = Agent(spaces.Box(0.0, 1.0, (2,), np.float64), spaces.Box(-1.0, 1.0, (2,), np.float64),
+                  state_num=6, action_num=3, seed=0, alpha=0.3, gamma=0.8)
+    agent.fit(data(), max_sweeps=5)
+    agent.anneal(data(), halvings=2, every=2, tail=2)
+    return agent
+
+
+POINTS = cvq.Grid.from_points([[0.0, 0.3, 1.0], [0.0, 0.5, 0.6, 1.0]])
+SIMPLEX = cvq.Grid([0, 0], [1, 1], [4, 3], interpolation="simplex")
+KINDS = {
+    "ContinuousQ": lambda: _learner(cvq.ContinuousQ, cvq.Grid([0, 0], [1, 1], 3), cvq.Grid([-1], [1], 3)),
+    "TabularQ, points": lambda: _learner(cvq.TabularQ, POINTS, cvq.Grid.from_points([[-1.0, 0.2, 1.0]])),
+    "ContinuousQ, simplex": lambda: _learner(
+        cvq.ContinuousQ, SIMPLEX, cvq.Grid([-1], [1], [3], interpolation="simplex")),
+    "TabularQ, simplex, discrete actions": lambda: _learner(cvq.TabularQ, SIMPLEX, cvq.Grid.discrete(3)),
+    "Agent": lambda: _agent(OBS, ACT),
+    "Agent, tabular, no timing": lambda: _agent(OBS, ACT, method="tabular", timing=False),
+    "Agent, Discrete, simplex": lambda: _agent(spaces.Box(0.0, 1.0, (1,), np.float32),
+                                               spaces.Discrete(3, start=-1), state_num=9,
+                                               interpolation="simplex"),
+    "Agent, refined": _refined_agent,
+    "Agent, annealed": _annealed_agent,
+    "Dataset": lambda: Dataset(np.zeros((2, 2)), np.ones((2, 1)), [0, 1], np.zeros((2, 2)), [False, True],
+                               [0, 0], {"seed": np.int64(3), "rate": np.float32(0.5)}),
+}
+
+
+def _same(got, want, where="state", dtype_of_got=False):
+    """Equal, recursively; with ``dtype_of_got``, ``want`` is taken in ``got``'s dtype."""
+    if isinstance(want, (dict, list, tuple)):
+        assert type(got) is type(want) and len(got) == len(want), where
+        keys = want.keys() if isinstance(want, dict) else range(len(want))
+        for k in keys:
+            _same(got[k], want[k], f"{where}[{k!r}]", dtype_of_got)
+    else:
+        got, want = np.asarray(got), np.asarray(want)
+        if dtype_of_got:
+            want = want.astype(got.dtype)
+        assert got.dtype == want.dtype and np.array_equal(got, want), where
+
+
+def _behaviour(obj, rng):
+    """What the object does next: a learner's greedy actions and values, then its table after
+    learning on the same batch; an agent's greedy and exploring actions; a data set's arrays."""
+    g = obj.state_grid if not isinstance(obj, Dataset) else None
+    if g is not None:
+        x = rng.uniform(np.asarray(g.low) - 0.1, np.asarray(g.high) + 0.1, (20, g.ndim))
+    if isinstance(obj, cvq.QLearner):
+        out = [obj.greedy_action(x), obj.max_q(x)]
+        u = np.asarray(obj.action_grid.vertices)[rng.integers(len(obj.action_grid), size=20)]
+        obj.update_batch(x, u, rng.normal(size=20), x[::-1], rng.uniform(size=20) < 0.2)
+        return out + [obj.q]
+    if isinstance(obj, Agent):
+        return [obj.predict(x)[0], obj.predict(x[3])[0], repr(obj)] + \
+            [obj.act(x[k], explore=True) for k in range(5)]
+    return [obj.arrays(), obj.meta]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_every_kind_round_trips_through_one_format(tmp_path, kind):
+    """cvq.save then every way of loading gives the same object: its state field by field, and
+    what it does next (a learner learns on, an agent's generator continues)."""
+    obj = KINDS[kind]()
+    path = cvq.save(obj, tmp_path / "obj")
+    assert path == tmp_path / "obj.npz"
+    with np.load(path) as z:
+        assert str(z["format"]).startswith("cvq.") and int(z["version"]) == cvq.persist.VERSION
+        assert str(z["cvq_version"]) == cvq.__version__
+    cls = type(obj)
+    loads = [lambda: cvq.load(path), lambda: cvq.load(str(path)), lambda: cvq.load(tmp_path / "obj"),
+             lambda: cvq.load(path, cls)]
+    if hasattr(cls, "load"):
+        loads.append(lambda: cls.load(path))
+    if isinstance(obj, Agent):
+        loads.append(lambda: Agent.load(path, obj.observation_space, obj.action_space))
+    want_state = obj.__getstate__()
+    for load in loads:
+        back = load()
+        assert type(back) is cls
+        _same(back.__getstate__(), want_state)
+    want = _behaviour(copy.deepcopy(obj), np.random.default_rng(0))
+    for load in loads:
+        back = load()
+        # without its action space (not in the file) an agent acts in float32
+        _same(_behaviour(back, np.random.default_rng(0)), want, kind,
+              dtype_of_got=isinstance(back, Agent) and back.action_space is None)
+
+
+def test_load_checks_the_class_and_save_the_object(tmp_path):
+    cvq.save(cvq.TabularQ(cvq.Grid([0, 0], [1, 1], 3), cvq.Grid([-1], [1], 3)), tmp_path / "l")
     with pytest.raises(ValueError, match="holds a TabularQ; expected Agent"):
         cvq.load(tmp_path / "l.npz", Agent)
-    assert type(cvq.load(tmp_path / "l")) is cvq.TabularQ  # the suffix save added
     with pytest.raises(TypeError, match="obj"):
         cvq.save(object(), tmp_path / "x")
 

@@ -285,17 +285,6 @@ def test_agent_refine_matches_the_plain_function_and_rebuilds_the_timing(ndim):
     assert agent.act(np.r_[np.full(ndim - 1, 0.5), 0.9])[0] < -0.5
 
 
-def test_a_refined_agent_saves_loads_and_acts_the_same(tmp_path):
-    agent = switch_agent(2)
-    agent.refine(switch_task(2), threshold=0.5, min_experiences=20)
-    back = cvq.Agent.load(agent.save(tmp_path / "refined"))
-    assert back.state_grid == agent.state_grid and not back.state_grid.is_uniform
-    np.testing.assert_array_equal(back.q, agent.q)
-    assert back.history == agent.history
-    obs = np.random.default_rng(1).uniform(0, 1, (50, 2))
-    np.testing.assert_array_equal(back.predict(obs)[0], agent.predict(obs)[0])
-
-
 @pytest.mark.parametrize("kw,arg", BAD + [(dict(rounds=-1), "rounds")])
 def test_agent_refine_rejects_bad_settings_and_keeps_its_table(kw, arg):
     agent = switch_agent(2)

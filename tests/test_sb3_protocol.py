@@ -2,7 +2,7 @@
 
 The first tests need no SB3: they drive ``predict`` through a copy of SB3's
 ``type_aliases.PolicyPredictor`` and gymnasium's vector env API. The tests at the end run SB3's
-own ``evaluate_policy`` and callbacks, and are skipped without stable-baselines3.
+own ``evaluate_policy`` and callbacks (marked ``peers``: skipped without stable-baselines3).
 """
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ gym = pytest.importorskip("gymnasium")
 from gymnasium import spaces  # noqa: E402
 from gymnasium.vector import AutoresetMode, SyncVectorEnv  # noqa: E402
 
-import cvq  # noqa: E402
 from cvq.agent import Agent  # noqa: E402
+from loops import bounded  # noqa: E402
 from reference import RefContinuousQ, RefGrid  # noqa: E402
 
 
@@ -80,7 +80,7 @@ def success_rate(predictor, env, seeds=range(100, 130)) -> float:
     wins = 0
     for s in seeds:
         obs, _ = env.reset(seed=s)
-        while True:
+        for _ in bounded(201, "a Walk episode's end"):  # truncated at 200 frames
             obs, _, term, trunc, _ = env.step(predictor.predict(obs, deterministic=True)[0])
             if term or trunc:
                 wins += bool(term)
@@ -192,18 +192,6 @@ def test_predict_exploration_follows_exploration_rate_and_seed():
     greedy = a.predict(obs)[0]
     share = float(np.mean(mixed != greedy))
     assert 0.3 < share < 0.7
-
-
-@pytest.mark.parametrize("method", ["cvq", "tabular"])
-def test_saved_agent_predicts_the_same(tmp_path, method):
-    env = Walk()
-    a = Agent(env.observation_space, env.action_space, state_num=9, action_num=5, method=method, seed=0)
-    a.learn(env, 3000)
-    path = a.save(tmp_path / "agent")
-    obs = np.linspace(0, 1, 57).reshape(-1, 1)
-    for b in (Agent.load(path), Agent.load(path, env.observation_space, env.action_space)):
-        np.testing.assert_array_equal(b.predict(obs)[0], a.predict(obs)[0])
-        np.testing.assert_array_equal(b.predict(obs[3])[0], a.predict(obs[3])[0])
 
 
 # -- learn -----------------------------------------------------------------------------------
@@ -350,8 +338,9 @@ def test_learn_bad_options(kw, err):
 
 
 # -- with stable-baselines3 installed --------------------------------------------------------
+@pytest.mark.peers
 def test_sb3_evaluate_policy_on_a_cvq_agent():
-    evaluation = pytest.importorskip("stable_baselines3.common.evaluation")
+    from stable_baselines3.common import evaluation
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -366,7 +355,7 @@ def test_sb3_evaluate_policy_on_a_cvq_agent():
     mine = []
     for _ in range(10):
         total, n = 0.0, 0
-        while True:
+        for _ in bounded(201, "a Walk episode's end"):
             obs, r, term, trunc, _ = plain.step(a.predict(obs)[0])
             total, n = total + r, n + 1
             if term or trunc:
@@ -377,14 +366,13 @@ def test_sb3_evaluate_policy_on_a_cvq_agent():
     assert np.mean(rewards) >= 0.9
 
 
-def test_sb3_evaluate_policy_with_a_discrete_action_space():
-    evaluation = pytest.importorskip("stable_baselines3.common.evaluation")
+@pytest.mark.peers
+def test_sb3_evaluate_policy_with_a_discrete_action_space(fitted_cartpole_agent):
+    from stable_baselines3.common import evaluation
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    env = gym.make("CartPole-v1")
-    a = Agent(env, state_num=5, gamma=0.95, seed=0, timing=False, **CARTPOLE_BOUNDS)
-    a.fit(cvq.data.collect(env, 10_000, seed=0, timing=False), max_sweeps=100)
+    a = fitted_cartpole_agent
     vec = DummyVecEnv([lambda: Monitor(gym.make("CartPole-v1"))])
     vec.seed(7)
     rewards, lengths = evaluation.evaluate_policy(a, vec, n_eval_episodes=5, return_episode_rewards=True)
@@ -393,7 +381,7 @@ def test_sb3_evaluate_policy_with_a_discrete_action_space():
     mine = []
     for _ in range(5):  # the same greedy episodes, by hand
         n = 0
-        while True:
+        for _ in bounded(501, "a CartPole episode's end"):  # truncated at 500 frames
             obs, _, term, trunc, _ = plain.step(a.predict(obs)[0])
             n += 1
             if term or trunc:
@@ -403,9 +391,10 @@ def test_sb3_evaluate_policy_with_a_discrete_action_space():
     assert list(lengths) == mine and list(rewards) == [float(n) for n in mine]
 
 
+@pytest.mark.peers
 @pytest.mark.filterwarnings("ignore:Training and eval env are not of the same type")
 def test_sb3_callbacks_drive_learn(tmp_path):
-    callbacks = pytest.importorskip("stable_baselines3.common.callbacks")
+    from stable_baselines3.common import callbacks
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv
 

@@ -1,5 +1,6 @@
 """`cvq study`: parsing and validation, statistics, the pool and Ray backends giving the same
 results, per-run files, resume, failures, Ctrl-C and bad input (tiny runs: a few seconds each)."""
+import importlib.util
 import json
 import math
 import os
@@ -206,6 +207,7 @@ def test_load_run_trusts_only_whole_matching_files(tmp_path):
 # ----------------------------------------------------------------------------------------
 # whole studies (tiny runs)
 # ----------------------------------------------------------------------------------------
+# The tests that use pool_study or local_ray are in xdist group "study": one worker builds them.
 @pytest.fixture(scope="module")
 def pool_study(tmp_path_factory):
     out = tmp_path_factory.mktemp("pool")
@@ -213,6 +215,7 @@ def pool_study(tmp_path_factory):
     return out, result
 
 
+@pytest.mark.xdist_group("study")  # shares pool_study
 def test_pool_study_files(pool_study):
     out, result = pool_study
     assert result == json.loads((out / "study.json").read_text())
@@ -227,6 +230,7 @@ def test_pool_study_files(pool_study):
         assert run["metrics"]["figures"] == {}
 
 
+@pytest.mark.xdist_group("study")  # shares pool_study
 def test_pool_study_aggregates_the_run_files(pool_study):
     out, result = pool_study
     runs = [json.loads((out / "runs" / f"seed-{s}.json").read_text())["metrics"] for s in range(4)]
@@ -252,6 +256,7 @@ def test_pool_study_aggregates_the_run_files(pool_study):
     assert f"{st['mean']:.2e} [{st['ci95'][0]:.2e}, {st['ci95'][1]:.2e}]" in md[4]
 
 
+@pytest.mark.xdist_group("study")  # shares pool_study
 def test_a_study_run_is_the_reproduce_run(pool_study, tmp_path):
     """The study calls experiment.run: its run file holds what `run` itself returns for the seed."""
     from cvq.paper.experiment import Args, run
@@ -276,6 +281,8 @@ def local_ray():
     ray.shutdown()
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("study")
 def test_ray_gives_the_same_study(pool_study, local_ray, tmp_path):
     out, result = pool_study
     ray_result = run_study(tiny("0-3"), tmp_path, ray=True, progress=False)
@@ -305,6 +312,8 @@ def test_pool_crashed_worker_fails_its_run_only():
     assert got[3]["metrics"] == {"seed": 3} and "exit code 3" in got[1]["error"]
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("study")
 def test_ray_crashed_worker_fails_its_run_only(local_ray):
     from ray import cloudpickle  # Ray's own copy pickles its tasks
 
@@ -350,8 +359,13 @@ def test_a_study_that_finished_no_run_does_not_claim_its_folder(tmp_path, capsys
     assert json.loads((tmp_path / "study.json").read_text())["groups"][0]["seeds"] == [0]
 
 
+# checked before the child study starts, which a skip from inside the test would leave running
+needs_psutil = pytest.mark.skipif(importlib.util.find_spec("psutil") is None, reason="needs psutil")
+
+
 def _children(pid):
-    psutil = pytest.importorskip("psutil")
+    import psutil
+
     return psutil.Process(pid).children(recursive=True)
 
 
@@ -374,6 +388,8 @@ def _start(args):
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
+@pytest.mark.slow
+@needs_psutil
 @pytest.mark.parametrize("backend", [[], ["--ray"]], ids=["pool", "ray"])
 def test_ctrl_c_keeps_finished_runs_and_resume_redoes_only_the_rest(tmp_path, backend):
     if backend:
@@ -449,6 +465,7 @@ def test_cli_unwritable_out(tmp_path, capsys):
     assert f.read_text() == "x"
 
 
+@pytest.mark.xdist_group("study")  # shares pool_study
 def test_cli_refuses_a_folder_of_another_study(pool_study, tmp_path, capsys):
     src, _ = pool_study
     out = tmp_path / "copy"
@@ -468,6 +485,7 @@ def test_cli_refuses_a_folder_of_another_study(pool_study, tmp_path, capsys):
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before
 
 
+@pytest.mark.xdist_group("study")  # shares pool_study
 def test_cli_resume_of_a_finished_study_runs_nothing(pool_study, tmp_path, capsys):
     src, result = pool_study
     out = tmp_path / "copy"
@@ -513,6 +531,8 @@ def test_cli_ray_not_installed(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
+@needs_psutil
 def test_sigterm_stops_the_workers_too(tmp_path):
     """A batch system's SIGTERM is a Ctrl-C: the workers are stopped, the finished runs kept."""
     proc = _start(["--seeds", "0-4", *TINY_CLI, "--workers", "2", "--out", str(tmp_path), "--no-progress"])
