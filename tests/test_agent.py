@@ -368,6 +368,7 @@ def _pendulum_return(env, policy, seeds):
     return float(np.mean(out))
 
 
+@pytest.mark.slow  # 60k frames, 300 sweeps; learning is tested on smaller tasks too
 def test_agent_learns_pendulum_better_than_random():
     env = gym.make("Pendulum-v1")
     # 15 points on each of cos(theta), sin(theta), theta_dot; 3 torques (-2, 0, 2); the paper's

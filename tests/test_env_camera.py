@@ -176,6 +176,7 @@ class TestCameraGeometry:
         assert np.linalg.det(CAM.rotation) == pytest.approx(1.0)
 
 
+@pytest.mark.slow  # a pixel sweep
 def test_rendered_and_analytic_centroids_agree(analytic_env: BallChaseEnv) -> None:
     """Random robot and ball poses (with the body pitching as it drives), fully in view."""
     rng = np.random.default_rng(1)

@@ -28,6 +28,8 @@ def quick_run(tmp_path_factory):
     return out, p
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("quick_run")  # one worker runs it
 def test_quick_reproduce_writes_everything(quick_run):
     out, p = quick_run
     for name in FIGURES + ["metrics.json", "metrics.txt", "dataset.npz"] + [f"agent_{m}.npz" for m in METHODS]:
@@ -39,6 +41,8 @@ def test_quick_reproduce_writes_everything(quick_run):
     assert "success_rate" in p.stdout  # the printed table
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("quick_run")  # one worker runs it
 def test_quick_metrics_schema(quick_run):
     out, _ = quick_run
     m = json.loads((out / "metrics.json").read_text())
@@ -58,6 +62,8 @@ def test_quick_metrics_schema(quick_run):
     assert len(d) == m["dataset"]["size"]
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("quick_run")  # one worker runs it
 def test_quick_run_learns(quick_run):
     """Fails if learning breaks (quick settings, seed 0, the default seed): the paper's claim,
     cvq against tabular on the same data, and issue 8's jerk target for cvq_refined."""
@@ -74,6 +80,8 @@ def test_quick_run_learns(quick_run):
     assert ref["sweeps"] == cvq_["sweeps"] + 50
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("quick_run")  # one worker runs it
 def test_quick_run_refined_settles_on_the_goal(quick_run):
     """Issue 15's per-seed targets on the quick seed-0 run: success >= 90 %, final error <= 8 px,
     ball lost <= 1 %, and settling (reach the goal, then stay within its tolerance) >= 95 %."""
@@ -82,6 +90,7 @@ def test_quick_run_refined_settles_on_the_goal(quick_run):
     assert ref["final_error_px"] <= 8.0 and ref["ball_lost_rate"] <= 0.01, ref
 
 
+@pytest.mark.slow  # test_study's test_a_study_run_is_the_reproduce_run also runs a seed twice
 def test_same_seed_same_metrics(tmp_path):
     from cvq.paper.experiment import Args, run
 
@@ -95,7 +104,8 @@ def test_same_seed_same_metrics(tmp_path):
     assert m1 == m2
 
 
-@pytest.mark.parametrize("mode", ["terminal", "continue"])
+# the default, terminal, in the slow tier (the whole runs collect with it)
+@pytest.mark.parametrize("mode", [pytest.param("terminal", marks=pytest.mark.slow), "continue"])
 def test_collect_goal_modes(mode):
     """collect_goal only changes what the goal does during collection: terminal (a terminal
     experience with the goal reward) or continue (rewarded experiences that bootstrap)."""
@@ -157,6 +167,7 @@ def test_collect_explore_representative():
     assert not np.all(u.u[:, None, :] == verts[None, :, :], axis=2).any()
 
 
+@pytest.mark.slow  # 40,000 frames; its two halves are test_collect_explore_representative's
 def test_collect_explore_mixture():
     """explore="mixture": about half the intervals hold a representative action (exact vertices,
     (0, 0) among them), the others a continuous torque; seeded."""
@@ -247,6 +258,7 @@ def test_committed_notebook_shows_its_figures():
     assert not [o for c in code for o in c.get("outputs", []) if o.get("output_type") == "error"]
 
 
+@pytest.mark.slow
 def test_notebook_runs(tmp_path):
     nbformat = pytest.importorskip("nbformat")
     nbclient = pytest.importorskip("nbclient")

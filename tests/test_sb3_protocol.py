@@ -195,6 +195,7 @@ def test_predict_exploration_follows_exploration_rate_and_seed():
 
 
 # -- learn -----------------------------------------------------------------------------------
+@pytest.mark.slow  # the vector env's default mode below learns the same task in the fast tier
 def test_learn_beats_random_and_returns_the_agent():
     env = Walk()
     a = Agent(env.observation_space, env.action_space, state_num=9, action_num=5, seed=0)
@@ -205,7 +206,9 @@ def test_learn_beats_random_and_returns_the_agent():
     assert learned >= 0.9
 
 
-@pytest.mark.parametrize("mode", list(AutoresetMode))
+# the default mode in the fast tier, the others in the slow one
+@pytest.mark.parametrize("mode", [m if m == AutoresetMode.NEXT_STEP else pytest.param(m, marks=pytest.mark.slow)
+                                  for m in AutoresetMode])
 def test_learn_on_a_vector_env_in_every_autoreset_mode(mode):
     venv = SyncVectorEnv([Walk] * 3, autoreset_mode=mode)
     a = Agent(venv.single_observation_space, venv.single_action_space, state_num=9, action_num=5, seed=0)

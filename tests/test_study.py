@@ -390,7 +390,9 @@ def _start(args):
 
 @pytest.mark.slow
 @needs_psutil
-@pytest.mark.parametrize("backend", [[], ["--ray"]], ids=["pool", "ray"])
+# the Ray run beside the module's local Ray, as a serial run has them, never beside a second one
+@pytest.mark.parametrize("backend", [pytest.param([], id="pool"),
+                                     pytest.param(["--ray"], id="ray", marks=pytest.mark.xdist_group("study"))])
 def test_ctrl_c_keeps_finished_runs_and_resume_redoes_only_the_rest(tmp_path, backend):
     if backend:
         pytest.importorskip("ray")
