@@ -61,11 +61,13 @@ def finish(proc: subprocess.Popen[str]) -> tuple[int, str]:
     return proc.returncode, out
 
 
+@pytest.mark.xdist_group("stubs")  # one worker starts the two checks
 def test_stubtest_matches_the_built_module(checks) -> None:
     rc, out = finish(checks["stubtest"])
     assert rc == 0, f"stubtest found differences between _core.pyi and the build:\n{out}"
 
 
+@pytest.mark.xdist_group("stubs")  # one worker starts the two checks
 def test_stub_and_typed_example_pass_mypy_strict(checks) -> None:
     rc, out = finish(checks["mypy"])
     assert rc == 0, f"mypy --strict:\n{out}"
