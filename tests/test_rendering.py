@@ -88,6 +88,7 @@ def chase(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.clip(a, -1.0, 1.0).astype(np.float32)
 
 
+@pytest.mark.slow
 def test_observation_is_the_whole_frame_along_episodes() -> None:
     """Seeded episodes that chase the ball, with pushes, to the goal: at every frame the
     observation and ``info["ball_area"]`` are the whole frame's within the tolerances."""
