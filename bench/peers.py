@@ -80,7 +80,7 @@ import gymnasium as gym
 import numpy as np
 
 from cvq.agent import Agent
-from cvq.data import collect
+from cvq.data import CollectionSpec, collect
 from cvq.paper.experiment import Args, batch_starts, fps_of, run_policy, run_stats, summarize, widest_bearing
 
 from _common import Clock, TimedEnv, cell, eval_episodes, load_results, sb3_checkpoints, write_result  # noqa: E402
@@ -263,7 +263,7 @@ def run_cvq(out: Path, task: str, methods: Sequence[str], seed: int, checkpoints
         probe = _cvq_agent(env, "cvq", seed, a)
         t0 = time.perf_counter()
         data = collect(env, frames, seed=seed, state_grid=probe.state_grid, timing=True, timeout=a.timeout,
-                       hysteresis=a.hysteresis, progress=False)
+                       hysteresis=a.hysteresis, progress=False, collection=CollectionSpec())
         collect_s = time.perf_counter() - t0
         env.close()
         nested = None if previous is None else bool(

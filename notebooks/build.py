@@ -20,9 +20,9 @@ md(r"""# cvq tutorial: continuous valued Q-learning on the ball-chasing robot
 This notebook walks through *Continuous Valued Q-learning for Vision-Guided Behavior Acquisition*
 (Takahashi, Takeda and Asada, 1999) with cvq's public API: the representative states and their
 contribution values, the time to update, random exploration, offline learning of the paper's
-method and of standard Q-learning from the same data, the authors' follow-up refinement of the
-state space, and the step responses of figures 7 and 8. It uses small settings so that it runs in
-about a minute; `cvq reproduce` runs the whole experiment with the paper's settings.
+method and of standard Q-learning from the same data, the annealed replay of the reproduction's
+enhanced row, and the step responses of figures 7 and 8. It uses small settings so that it runs in
+a few minutes; `cvq reproduce` runs the whole experiment with the paper's settings.
 
 To run it yourself: `pip install -e '.[notebook]'` and `jupyter lab notebooks/tutorial.ipynb`."""),
 code("""import gymnasium as gym
@@ -47,57 +47,69 @@ print("sum (eq. 4):", round(float(w.sum()), 12))"""),
 md(r"""## 2. The environment and the agent
 
 `cvq/BallChase-v0` is the paper's robot on pybullet. `camera="analytic"` projects the ball with the
-same camera model instead of rendering and segmenting the image (within 1 px, much faster);
-collection episodes start with the ball 0.35-3 m away, as in `cvq reproduce`. `cvq.Agent(env)`
-builds the grids from the env's spaces (9 x 9 states, 5 x 5 actions, alpha 0.2, gamma 0.9: the
-paper's)."""),
-code("""env = gym.make("cvq/BallChase-v0", camera="analytic", start_distance_range=(0.35, 3.0))
-agent = cvq.Agent(env, state_num=9, action_num=5, seed=SEED)
+same camera model instead of rendering and segmenting the image (within 1 px, much faster).
+`cvq.Agent(env)` builds the grids from the env's spaces (9 x 9 states, 5 x 5 actions, alpha 0.2,
+gamma 0.9: the paper's)."""),
+code("""env = gym.make("cvq/BallChase-v0", camera="analytic")
+agent = cvq.Agent(env, seed=SEED)
 agent"""),
 md(r"""## 3. Random exploration, held until the time to update (section 3.3)
 
 With a rough grid one frame of motion rarely changes the state, and updating after every frame
-underestimates Q. So a random action is held until the **time to update**: the contribution value of
-the dominant representative state peaks, nothing has changed for `timeout` frames, or the episode
-ends. `cvq.data.collect` drives the env that way and returns the experiences
-$(x, u, r, x', \text{terminal})$ of each interval. Figures 5 and 6 of the paper show where the ball
-was seen and which torques were tried."""),
-code("""data = cvq.data.collect(env, 60_000, seed=SEED, state_grid=agent.state_grid,
-                        info_flags=("goal_reached", "ball_lost"))
-print(data)
-print("why intervals ended:", data.meta["fire_reasons"])
-plots.centroid_distribution(data, agent.state_grid)"""),
-code("""plots.action_distribution(data, agent.action_grid)"""),
+underestimates Q: the paper's **state-action deviation problem**. So a random action is held until
+the **time to update**: the contribution value of the dominant representative state peaks, nothing
+has changed for `timeout` frames, or the episode ends. `cvq.data.collect` drives the env that way
+and returns the experiences $(x, u, r, x', \text{terminal})$ of each interval.
+
+*Where* the exploration goes decides what can be learned. Random torques from the env's own starts
+(the ball 0.8-3 m away, the episode ending at the goal) pass through the goal but never rest in it,
+and hardly see the image's lower rows: the goal's representative state never learns to stop. The
+env therefore recommends its collection, `env.unwrapped.collection()`, which `collect` follows:
+the representative actions held (the zero torque among them), episodes that go on through the
+goal, a fifth of them starting at the goal with the robot at rest. `cvq reproduce` collects the
+same way. Figure 5 of the paper shows where the ball was seen: first the plain collection
+(`cvq.CollectionSpec()`), then the recommended one."""),
+code("""print(env.unwrapped.collection())
+kw = dict(seed=SEED, state_grid=agent.state_grid, action_grid=agent.action_grid, info_flags=("goal_reached",))
+plain = cvq.data.collect(env, 60_000, collection=cvq.CollectionSpec(), **kw)
+data = cvq.data.collect(env, 60_000, **kw)
+for d in (plain, data):
+    print(f"{d.meta['collection']['spec']:20s} {d}, goal frames {d.meta['info_flags']['goal_reached']['frames']}")
+plots.centroid_distribution(plain, agent.state_grid)"""),
+code("""plots.centroid_distribution(data, agent.state_grid)"""),
+code("""plots.action_distribution(data, agent.action_grid)   # figure 6: the 25 representative torques"""),
 md(r"""## 4. Learning offline from the same data (eq. 5-9, and eq. 1)
 
 Continuous valued Q-learning interpolates the table, $Q(x,u)=\sum_i\sum_j w_i^x w_j^u Q_{ij}$ (eq. 5);
 its greedy command mixes each representative state's best representative action by the state's
 contribution (eq. 6-7), and an experience moves every contributing $Q_{ij}$ toward the target by
 $\alpha w_i^x w_j^u$ (eq. 9). Standard Q-learning (eq. 1) updates the nearest pair only. Both are
-replayed over the same data until their greedy policies stop changing (`Agent.fit`)."""),
-code("""agent.fit(data)
+replayed over the same data until their greedy policies stop changing (`Agent.fit`).
+
+**Annealed replay** (`Agent.anneal`) is what the reproduction's enhanced row adds: with alpha fixed at
+0.2, eq. (9) makes every entry an average of its last ~9 targets, and far from the goal, where one
+interval moves the ball a few pixels whatever the action, which action's last targets ran high
+decides the greedy action, and the robot may stall. The replay goes on with alpha halved three
+times, so that each entry settles on the mean of its targets. The agents below are labelled by what
+they are (`plots.agent_label`: their method and history); `on_plain` is the paper's method on the
+plain collection."""),
+code("""on_plain = cvq.Agent(env, seed=SEED)
+on_plain.fit(plain)
+agent.fit(data)
 tabular = cvq.Agent(env, method="tabular", seed=SEED)
 tabular.fit(data)
-for name, a in (("cvq", agent), ("tabular", tabular)):
-    print(f"{name:8s} {a.history['sweeps']} sweeps, converged {a.history['converged']}")
-obs, _ = env.reset(seed=1)
-print("centroid", obs, "-> cvq", agent.predict(obs)[0], "tabular", tabular.predict(obs)[0])"""),
-md(r"""### Beyond the paper: refining the state space
-
-The authors' follow-ups (Takeda et al. 2000, 2001) refine the state grid where the greedy action is
-discontinuous. `Agent.refine` fits, measures the discontinuities, inserts breakpoints where the data
-support them, carries the table over by eq. (5) and refits."""),
-code("""refined = cvq.Agent(env, seed=SEED)
-refined.refine(data)
-print("grid", agent.state_grid.shape, "->", refined.state_grid.shape, "|", refined.history["refine"]["stopped"])
-plots.refined_grid(data, refined.history["refine"])"""),
+annealed = cvq.Agent(env, seed=SEED)
+annealed.fit(data)
+annealed.anneal(data)
+agents = {plots.agent_label(a): a for a in (agent, tabular, annealed)}
+for name, a in agents.items():
+    print(f"{name:50s} {a.history['sweeps']} sweeps, converged {a.history['converged']}")"""),
 md(r"""## 5. Step responses (figures 7 and 8)
 
 The ball 3 m away at 10 degrees; each greedy policy acts on every frame through the **rendered**
 camera (TinyRenderer image, colour segmentation). The run goes on past the goal, so that overshoot
 and oscillation show; only losing the ball ends it."""),
-code("""agents = {"cvq": agent, "tabular": tabular, "cvq_refined": refined}
-rendered = gym.make("cvq/BallChase-v0")
+code("""rendered = gym.make("cvq/BallChase-v0")
 tol = evaluation.goal_tolerance_of(rendered)
 step = {name: evaluation.run_policy(rendered, a, seed=SEED, distance=3.0, bearing=10.0, frames=400,
                                     goal_tolerance=tol) for name, a in agents.items()}
@@ -112,15 +124,34 @@ distance from the goal over the last second, the jerk the mean squared change of
 code("""fps = evaluation.fps_of(env)
 max_bearing = evaluation.widest_bearing(env, 3.0)
 starts = evaluation.start_list(SEED, 20, 3.0, 0.8 * max_bearing)
-for name, a in agents.items():
+rows = {f"{plots.agent_label(on_plain)} (plain collection)": on_plain, **agents}
+for name, a in rows.items():
     stats = [evaluation.run_stats(evaluation.run_policy(env, a, seed=s["seed"], distance=3.0,
                                                         bearing=s["ball_bearing"], frames=400,
                                                         goal_tolerance=tol), fps)
              for s in starts]
     m = evaluation.summarize(stats)
     err = "n/a" if m["final_error_px"] is None else f"{m['final_error_px']:.1f} px"
-    print(f"{name:12s} success {m['success_rate']:.0%}  lost {m['ball_lost_rate']:.0%}  "
-          f"final error {err}  jerk {m['jerk']:.4f}")"""),
+    print(f"{name:62s} success {m['success_rate']:4.0%}  lost {m['ball_lost_rate']:4.0%}  "
+          f"final error {err:>8s}  jerk {m['jerk']:.4f}")"""),
+md(r"""What the numbers say (one seed and 60,000 frames here; `cvq study --seeds 0-19` at the defaults
+gives the figures of record, README and `docs/reproduction.md`):
+
+* **The collection makes the paper's method work.** On the plain collection the goal's state has
+  never held still, and its greedy action drives on through the goal or stops short of it; on the
+  recommended collection the same learner reaches and holds the goal.
+* **Annealed replay** settles what a constant alpha leaves to the last few targets: over 20 seeds
+  it lifts the success from 70% (plain `cvq`) to 94%, its final error from 15 to 2 px.
+* **Tabular loses the ball** because its command is quantised: the nearest representative state's
+  best representative action, constant over a 32 x 27 px cell and jumping between the 25 torques
+  at its edge (jerk hundreds of times cvq's, figure 8). The state-action deviation problem bites it
+  harder: its state changes only when the ball crosses a cell edge, so one held action averages over
+  every place in the cell, and a full-torque turn learned there swings the ball across the
+  35-degree view and out of it. cvq's contribution values blend the neighbours' actions, and its
+  turn slows as the ball nears the centre column (the paper's figures 7 and 8).
+
+`Agent.refine` (the authors' follow-up, Takeda et al. 2000, 2001) refines the state grid where the
+greedy action is discontinuous; on this data it did not help (`docs/refinement.md`)."""),
 md(r"""## 7. Saving, and learning online
 
 `cvq.save` / `cvq.load` (or `Agent.save` / `Agent.load`) keep a learner, an agent or a data set in

@@ -100,13 +100,15 @@ def test_collect_goal_modes(mode):
     """collect_goal only changes what the goal does during collection: terminal (a terminal
     experience with the goal reward) or continue (rewarded experiences that bootstrap)."""
     from cvq.data import collect
+    from cvq.envs.collection import BallChaseCollection
     from cvq.paper.experiment import TASK_FLAGS, Args, make_agent, make_env, task_stats
 
     args = Args(collect_goal=mode)
-    env = make_env("analytic", None, start_distance_range=tuple(args.collect_distance),
-                   terminate_on_goal=(mode == "terminal"))
+    env = make_env("analytic", None)
     grid = make_agent(env, "cvq", args).state_grid
-    d = collect(env, 20_000, seed=0, state_grid=grid, progress=False, info_flags=TASK_FLAGS)
+    plain = BallChaseCollection(explore="uniform", terminate_on_goal=(mode == "terminal"), goal_starts=0.0)
+    d = collect(env, 20_000, seed=0, state_grid=grid, progress=False, info_flags=TASK_FLAGS, collection=plain)
+    assert env.unwrapped.terminate_on_goal and env.unwrapped.start_distance_range == (0.8, 3.0)  # restored
     env.close()
     stats = task_stats(d.meta)
     rewarded = d.r > 0
@@ -138,7 +140,7 @@ def test_collect_explore_representative():
     kw = dict(seed=0, state_grid=probe.state_grid, progress=False)
     d = collect(env, 5_000, explore="representative", action_grid=probe.action_grid, **kw)
     d2 = collect(env, 5_000, explore="representative", action_grid=probe.action_grid, **kw)
-    u = collect(env, 2_000, **kw)
+    u = collect(env, 2_000, explore="uniform", **kw)
     with pytest.raises(ValueError, match="action_grid"):
         collect(env, 10, explore="representative", **kw)
     with pytest.raises(ValueError, match="explore"):

@@ -1,10 +1,10 @@
-"""Collection episodes that start at the goal (issue 15): cvq.paper.goal_starts."""
+"""Collection episodes that start at the goal: cvq.envs.goal_starts."""
 import numpy as np
 import pytest
 
 from cvq.envs import GOAL
 from cvq.paper.evaluation import make_env
-from cvq.paper.goal_starts import GoalStarts
+from cvq.envs.goal_starts import GoalStarts
 
 
 def _starts(share, seed, n=60):

@@ -3,7 +3,8 @@
 The learners live in a Rust core (``cvq._core``): ``Grid`` (representative states and
 actions, contribution values, eq. 2-4), ``ContinuousQ`` (the paper's method, eq. 5-9),
 ``TabularQ`` (standard Q-learning, eq. 1) and ``UpdateTiming`` (the time to update, sec. 3.3).
-``TimingSpec`` says when to update (it builds ``UpdateTiming``). ``Agent`` drives either
+``TimingSpec`` says when to update (it builds ``UpdateTiming``), ``CollectionSpec`` how
+``cvq.data.collect`` explores (an env may recommend one). ``Agent`` drives either
 learner on any gymnasium task with Box observations and Box or Discrete actions; ``save`` and ``load``
 write and read learners, agents and data sets. Importing cvq registers the gymnasium
 environment ``cvq/BallChase-v0``.
@@ -11,6 +12,7 @@ environment ``cvq/BallChase-v0``.
 from cvq._core import ArgumentError, ContinuousQ, Grid, QLearner, TabularQ, UpdateTiming, __version__
 from cvq.persist import load, save
 from cvq.timing import TimingSpec
+from cvq.collection import CollectionSpec
 from cvq.agent import Agent
 from cvq import data
 from cvq.envs import register_envs
@@ -20,6 +22,7 @@ register_envs()
 __all__ = [
     "Agent",
     "ArgumentError",
+    "CollectionSpec",
     "ContinuousQ",
     "Grid",
     "QLearner",

@@ -27,13 +27,12 @@ from gymnasium.utils import seeding
 
 from cvq import persist
 from cvq.actions import ActionSet, discrete_space_action_set, is_discrete_space
+from cvq.collection import EXPLORE_MODES, CollectionSpec, recommended
 from cvq.rollout import SingleEnvLoop, progress_bar, rollout
 from cvq.timing import Experience, Segmenter, TimingSpec
 
-__all__ = ["Dataset", "Segmenter", "TimingSpec", "Experience", "collect", "np_random", "box_bounds",
-           "EXPLORE_MODES"]
-
-EXPLORE_MODES = ("uniform", "representative", "mixture")
+__all__ = ["Dataset", "Segmenter", "TimingSpec", "Experience", "CollectionSpec", "collect", "np_random",
+           "box_bounds", "EXPLORE_MODES"]
 
 
 def np_random(seed: Optional[int]) -> np.random.Generator:
@@ -175,11 +174,16 @@ class _FlagCounts:
 def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: Union[bool, TimingSpec] = True,
             timeout: Optional[int] = None, hysteresis: Optional[float] = None, same_vertex: Optional[bool] = None,
             reset_options: Optional[dict] = None, progress: bool = False,
-            desc: str = "collect", explore: str = "uniform", action_grid=None,
-            info_flags: Sequence[str] = ()) -> Dataset:
-    """Drive ``env`` for ``frames`` frames with uniformly random actions, each held until the next
-    update time (paper, section 3.3: ``cvq.UpdateTiming`` on ``state_grid``), and return the
-    experiences.
+            desc: str = "collect", explore: Optional[str] = None, action_grid=None,
+            info_flags: Sequence[str] = (), collection: Optional[CollectionSpec] = None) -> Dataset:
+    """Drive ``env`` for ``frames`` frames with random actions, each held until the next update
+    time (paper, section 3.3: ``cvq.UpdateTiming`` on ``state_grid``), and return the experiences.
+
+    ``collection``: how to explore (a :class:`cvq.CollectionSpec`). None: the env's recommended
+    collection, ``env.unwrapped.collection()``, when it offers one (``cvq/BallChase-v0`` does:
+    representative actions, episodes through the goal, goal starts; see
+    :class:`cvq.envs.collection.BallChaseCollection`), else the plain ``CollectionSpec()``:
+    uniform actions from the env as it is. ``explore``, when given, overrides the spec's.
 
     ``timing``: a :class:`cvq.TimingSpec`, or ``True``/``False`` with the loose ``timeout``,
     ``hysteresis`` and ``same_vertex`` (None: the spec's defaults, 30, 0.01 and False).
@@ -193,8 +197,8 @@ def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: Union[b
     runs out are dropped. ``progress=True`` shows a progress bar (off by default, as for every
     long call of the library).
 
-    ``explore`` says how the random action of an interval is drawn: ``"uniform"`` (default)
-    uniformly over the continuous box ``env.action_space``; ``"representative"`` uniformly among
+    ``explore`` says how the random action of an interval is drawn: ``"uniform"`` (the plain
+    spec's) uniformly over the continuous box ``env.action_space``; ``"representative"`` uniformly among
     the vertices of ``action_grid`` (the representative actions, e.g. the agent's 5 x 5 grid;
     standard Q-learning's random selection over its action set A), so each vertex, the exact
     zero torque included, is chosen with probability 1/|A|. Either way the draw uses the same
@@ -212,10 +216,30 @@ def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: Union[b
     """
     if frames < 1:
         raise ValueError(f"frames must be >= 1, got {frames}")
+    if collection is None:
+        collection = recommended(env)
+    elif not isinstance(collection, CollectionSpec):
+        raise TypeError(f"collect: collection must be a cvq.CollectionSpec or None, got {type(collection).__name__}")
+    explore = collection.explore if explore is None else explore
     choose = _random_actions(env, explore, action_grid, np_random(seed))
     spec = TimingSpec.of(timing, timeout, hysteresis, same_vertex)
     if spec.enabled and state_grid is None:
         raise ValueError("collect: timing=True needs the state_grid the update timing works on")
+    with collection.exploring(env, seed) as explored:
+        record = _drive(explored, frames, seed, state_grid, spec, choose, reset_options, info_flags, progress, desc)
+    meta = {"seed": None if seed is None else int(seed), "frames": int(frames), **record.counts(),
+            "timing": spec.enabled, "timeout": spec.timeout, "hysteresis": spec.hysteresis,
+            "same_vertex": spec.same_vertex, "fire_reasons": record.reasons, "explore": explore,
+            "collection": collection.meta(), "info_flags": record.flags.meta(),
+            "env_id": getattr(getattr(env, "spec", None), "id", None)}
+    n = int(np.prod(np.shape(env.observation_space.low))) if hasattr(env.observation_space, "low") else 0
+    m = 1 if is_discrete_space(env.action_space) else int(env.action_space.shape[0])
+    return record.dataset(n, m, meta)
+
+
+def _drive(env: Any, frames: int, seed: Optional[int], state_grid: Any, spec: TimingSpec, choose: Any,
+           reset_options: Optional[dict], info_flags: Sequence[str], progress: bool, desc: str) -> "_Recording":
+    """:func:`collect`'s loop: ``frames`` frames of ``env``, recorded."""
     loop = SingleEnvLoop(env, reset_options)
     discrete = is_discrete_space(env.action_space)
     steps = rollout(loop, loop.reset(seed), choose, segmenters=[spec.segmenter(state_grid)],
@@ -230,13 +254,7 @@ def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: Union[b
     finally:
         if bar is not None:
             bar.close()
-    meta = {"seed": int(seed), "frames": int(frames), **record.counts(),
-            "timing": spec.enabled, "timeout": spec.timeout, "hysteresis": spec.hysteresis,
-            "same_vertex": spec.same_vertex, "fire_reasons": record.reasons, "explore": explore,
-            "info_flags": record.flags.meta(), "env_id": getattr(getattr(env, "spec", None), "id", None)}
-    n = int(np.prod(np.shape(env.observation_space.low))) if hasattr(env.observation_space, "low") else 0
-    m = 1 if discrete else int(loop.single_action_space.shape[0])
-    return record.dataset(n, m, meta)
+    return record
 
 
 def _discrete_env_action(actions: np.ndarray) -> np.ndarray:
@@ -264,7 +282,8 @@ def _random_actions(env: Any, explore: str, action_grid: Any, rng: np.random.Gen
     if explore == "uniform":
         return lambda rows: rng.uniform(low, high, (len(rows), len(low)))
     if action_grid is None:
-        raise ValueError(f'collect: explore="{explore}" needs the action_grid whose vertices to draw from')
+        raise ValueError(f'collect: explore="{explore}" needs the action_grid whose vertices to draw from '
+                         f'(e.g. action_grid=agent.action_grid)')
     reps = np.asarray(action_grid.vertices, dtype=np.float64).reshape(-1, len(low))
     if explore == "mixture":
         return lambda rows: np.array([_mixture_action(rng, low, high, reps) for _ in range(len(rows))])

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from cvq.envs.camera import CameraModel, ball_in_robot_frame, ground_point
 from cvq.envs import CAMERA_MODES, GOAL, OBSERVATION_MODES
+from cvq.envs.collection import BallChaseCollection
 from cvq.envs.rendering import Pose, RenderedCamera
 from cvq.envs.robot import DiffDriveRobot
 from cvq.envs.sim import Sim
@@ -159,6 +160,14 @@ class BallChaseEnv(gym.Env):
 
     A wrong argument, option or action raises `TypeError` (not a number) or `ValueError`
     (out of range, NaN, infinite) naming it.
+
+    ## Offline data
+
+    `env.unwrapped.collection()` is the env's recommended collection for offline replay, a
+    `cvq.envs.collection.BallChaseCollection`, which `cvq.data.collect(env, ...)` follows unless
+    given another: held representative actions, collection episodes that go on through the goal,
+    a fifth of them starting at the goal with the robot at rest, the others at 0.35-3 m. The env
+    is left as it was; its own episodes (evaluation) are unchanged.
 
     During an episode, `env.unwrapped.place_ball(distance, bearing)` moves the ball (at
     rest) relative to the robot, `env.unwrapped.push_ball((vx, vy))` sets its velocity
@@ -370,6 +379,10 @@ class BallChaseEnv(gym.Env):
         self.sim.close()
 
     # ------------------------------------------------------------------ extras
+    def collection(self) -> BallChaseCollection:
+        """The recommended collection of offline data on this env (see "Offline data")."""
+        return BallChaseCollection()
+
     def place_ball(self, distance: float, bearing: float) -> None:
         """Put the ball at rest ``distance`` m from the robot's centre, ``bearing`` degrees
         to its left (negative: right)."""

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 from typing import Any, Dict, Literal, Optional, Tuple, Union, get_args, get_origin, get_type_hints
 
 from cvq import refinement
-from cvq.data import EXPLORE_MODES
+from cvq.collection import EXPLORE_MODES
 from cvq.envs import CAMERA_MODES
+from cvq.envs.collection import BallChaseCollection
 
 __all__ = ["Args", "COLLECT_GOAL_MODES", "MAX_SEED", "field_types", "choices", "check_value", "check_fields"]
 
@@ -26,6 +27,8 @@ Camera = Literal[CAMERA_MODES]  # type: ignore[valid-type]
 Explore = Literal[EXPLORE_MODES]  # type: ignore[valid-type]
 MAX_SEED = 2**31 - 1
 #: fields that count something: at least 1 (None, where allowed, keeps a default)
+#: the env's recommended collection: the collection settings' defaults
+RECOMMENDED = BallChaseCollection()
 COUNTS = ("collect_frames", "timeout", "max_sweeps", "patience", "refine_min_experiences", "eval_frames",
           "batch_starts", "workers", "fig9_frames", "anneal_every", "anneal_tail")
 
@@ -42,32 +45,32 @@ class Args:
     """frames (1/30 s each) of random exploration to collect (paper: random action selection)"""
     collect_camera: Camera = "analytic"
     """camera of the collection env: "analytic" (projected centroid, fast) or "render" (segmented image)"""
-    collect_distance: Tuple[float, float] = (0.35, 3.0)
+    collect_distance: Tuple[float, float] = RECOMMENDED.start_distance_range
     """collection episodes start with the ball at a distance uniform in this range (m; the env's
     start_distance_range, bearing uniform over the env's default +-35 deg). The env's default lower
     bound, 0.8 m, leaves the image below y ~ 80 px, including the goal (ball at 0.5 m), nearly
-    unexplored by random actions"""
-    collect_goal: CollectGoal = "continue"
+    unexplored by random actions. The collection settings' defaults are the env's recommended
+    collection (``cvq.envs.collection.BallChaseCollection``, what ``cvq.data.collect`` follows)"""
+    collect_goal: CollectGoal = "terminal" if RECOMMENDED.terminate_on_goal else "continue"
     """what the goal does during *collection* only: "terminal" (the goal frame ends the episode, as
     the env's gymnasium episode does; no experience starts at the goal) or "continue" (the env's
     terminate_on_goal=False: the goal frame pays 1 as before and the experience bootstraps, the
     episode goes on with random actions; only losing the ball or the time limit restart it, as with
-    a real robot exploring through the goal). Evaluation is the same either way. Default "continue"
-    since issue 15 (with ``explore`` and ``collect_goal_starts``: frozen on seeds 100-111); the
-    paper's reading is "terminal" with "uniform" exploration and no goal starts"""
-    explore: Explore = "representative"
+    a real robot exploring through the goal). Evaluation is the same either way. The recommended
+    collection was chosen on seeds 100-111 (docs/refinement.md); the paper's reading is
+    "terminal" with "uniform" exploration and no goal starts"""
+    explore: Explore = RECOMMENDED.explore
     """how collection draws each interval's random action (paper: "action selection during the
     learning was random"): "uniform" (uniform over the continuous torque box [-1, 1]^2),
     "representative" (uniform among the action_num representative actions, the Q-learner's action
     set A, so the exact zero torque (0, 0) is drawn 1/25 of the time with 5 x 5) or "mixture" (one
     or the other with probability 1/2 per interval). Held until the next update time either way;
-    all learners get the same data set; evaluation is unchanged. Default "representative" since
-    issue 15 (the paper's reading: "uniform")"""
-    collect_goal_starts: float = 0.2
+    all learners get the same data set; evaluation is unchanged. The paper's reading: "uniform"."""
+    collect_goal_starts: float = RECOMMENDED.goal_starts
     """share of the collection episodes that start with the ball near the goal, the robot at rest
-    (``cvq.paper.goal_starts``; the env's own random start keeps the ball away from the goal), so
+    (``cvq.envs.goal_starts``; the env's own random start keeps the ball away from the goal), so
     that exploration experiences holding still there; the rest start as ``collect_distance`` says.
-    Default 0.2 since issue 15 (the paper's reading: 0)"""
+    The paper's reading: 0"""
     state_num: Tuple[int, int] = (9, 9)
     """representative states per image axis (paper: 9 x 9)"""
     action_num: Tuple[int, int] = (5, 5)

@@ -1,9 +1,10 @@
 """The paper's section-4 experiment on BallChase-v0, in named stages, top to bottom (cleanrl style).
 
 1. :func:`collect_data`: experience with random actions, each held until the next update
-   time (section 3.3, :class:`cvq.UpdateTiming`), episodes restarted on goal / ball lost / time
-   limit (``collect_goal="continue"``: on ball lost / time limit only, the goal being a
-   rewarding state the exploration passes through). Collection uses ``camera="analytic"`` by
+   time (section 3.3, :class:`cvq.UpdateTiming`), explored as the env recommends
+   (:class:`cvq.envs.collection.BallChaseCollection`, its fields set by ``Args``; by default
+   episodes restarted on ball lost / time limit only, the goal being a rewarding state the
+   exploration passes through, with ``collect_goal="terminal"`` on goal too). Collection uses ``camera="analytic"`` by
    default: the same camera model as the rendered pipeline, projected instead of rendered and
    segmented (agreement within 1 px where the ball is fully in view, see the env), about two
    orders of magnitude faster.
@@ -43,8 +44,8 @@ from cvq.agent import Agent
 from cvq.data import Dataset, collect
 from cvq.timing import TimingSpec
 from cvq.envs import GOAL
+from cvq.envs.collection import BallChaseCollection
 from cvq.paper.args import COLLECT_GOAL_MODES, Args, check_fields
-from cvq.paper.goal_starts import GoalStarts
 from cvq.paper.evaluation import (evaluate_batch, fps_of, goal_tolerance_of, make_env, run_policy, run_stats,
                                   start_list, summarize, widest_bearing)
 from cvq.paper.metrics import (TASK_FLAGS, dataset_metrics, format_table, goal_vertex_report, method_metrics,
@@ -53,7 +54,8 @@ from cvq.paper.metrics import (TASK_FLAGS, dataset_metrics, format_table, goal_v
 __all__ = ["Args", "Setup", "Run", "check", "run", "collect_data", "train_agents", "step_responses",
            "batch_runs", "make_figures", "write_metrics", "make_agent", "train", "batch_starts", "format_table",
            "method_metrics", "fig9_run", "goal_vertex_report", "data_figures", "step_figures",
-           "chase_figure", "refine_figure", "refine_report", "replay_summary", "collection_env", "timing_spec",
+           "chase_figure", "refine_figure", "refine_report", "replay_summary", "collection_spec",
+           "collection_env", "timing_spec",
            "METHODS", "TASK_FLAGS", "COLLECT_GOAL_MODES", "task_stats",
            # the evaluation protocol, re-exported for the notebook and scripts
            "make_env", "goal_tolerance_of", "fps_of", "widest_bearing", "run_policy", "run_stats",
@@ -120,11 +122,17 @@ class Run:
 # ----------------------------------------------------------------------------------------
 # helpers
 # ----------------------------------------------------------------------------------------
+def collection_spec(args: Args) -> BallChaseCollection:
+    """How collection explores the env (its actions, start distances, goal mode and goal starts):
+    the env's recommended collection with the settings' values (their defaults are its own)."""
+    return BallChaseCollection(explore=args.explore, start_distance_range=tuple(args.collect_distance),
+                               terminate_on_goal=(args.collect_goal == "terminal"),
+                               goal_starts=args.collect_goal_starts)
+
+
 def collection_env(args: Args):
-    """The env that collection explores: its camera, start distances, goal mode and goal starts."""
-    env = make_env(args.collect_camera, args.goal_tolerance, start_distance_range=tuple(args.collect_distance),
-                   terminate_on_goal=(args.collect_goal == "terminal"))
-    return GoalStarts(env, args.collect_goal_starts, seed=args.seed) if args.collect_goal_starts > 0 else env
+    """The env that collection steps (through :func:`collection_spec`'s exploring)."""
+    return make_env(args.collect_camera, args.goal_tolerance)
 
 
 def check(args: Args) -> None:
@@ -136,9 +144,10 @@ def check(args: Args) -> None:
     them. Raises TypeError / ValueError naming the setting; nothing is written."""
     check_fields(args)
     try:
-        env = collection_env(args)
+        collection_spec(args)
     except (TypeError, ValueError) as e:
         raise type(e)(f"collect_distance={tuple(args.collect_distance)}: {e}") from None
+    env = collection_env(args)
     try:
         task = env.unwrapped.task
         for key in ("step_distance", "fig9_distance"):
@@ -221,8 +230,8 @@ def collect_data(run: Run) -> Dataset:
         _log(f"[1/6] collecting {args.collect_frames} frames of random exploration "
              f"({args.collect_camera} camera, goal {args.collect_goal}, {args.explore} actions) ...", run.quiet)
         data = collect(env, args.collect_frames, seed=args.seed, state_grid=probe.state_grid,
-                       timing=probe.timing_spec, progress=args.progress,
-                       explore=args.explore, action_grid=probe.action_grid, info_flags=TASK_FLAGS)
+                       timing=probe.timing_spec, progress=args.progress, collection=collection_spec(args),
+                       action_grid=probe.action_grid, info_flags=TASK_FLAGS)
         frames = args.eval_frames if args.eval_frames is not None else env.spec.max_episode_steps
         run.setup = Setup(env.observation_space, env.action_space, goal_tolerance_of(env), int(frames),
                           widest_bearing(env, args.step_distance), fps_of(env))

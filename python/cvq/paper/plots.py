@@ -19,7 +19,7 @@ from cvq.envs import GOAL, IMAGE_SIZE
 from cvq.paper.evaluation import jerk
 
 __all__ = ["centroid_distribution", "action_distribution", "step_response_error", "motor_commands",
-           "chase_strip", "refined_grid"]
+           "chase_strip", "refined_grid", "agent_label"]
 
 W, H = IMAGE_SIZE
 COLORS = {"cvq": "tab:blue", "tabular": "tab:red", "cvq_refined": "tab:green"}
@@ -146,6 +146,17 @@ def action_distribution(data, action_grid, path: PathLike = None) -> Figure:
 
 def _time(n: int, fps: float) -> np.ndarray:
     return np.arange(n) / fps
+
+
+def agent_label(agent: Any) -> str:
+    """What a trained :class:`cvq.Agent` is, from its own method and history: its learner's
+    label, and "refined grid" / "annealed replay" when :meth:`~cvq.Agent.refine` /
+    :meth:`~cvq.Agent.anneal` made it. A step-response dict keyed by these labels is drawn
+    with them."""
+    label = LABELS.get(agent.method, agent.method)
+    extras = [what for key, what in (("refine", "refined grid"), ("anneal", "annealed replay"))
+              if key in agent.history]
+    return f"{label}, {' and '.join(extras)}" if extras else label
 
 
 def _panels(step: Dict[str, Any], height: float):

@@ -1,4 +1,4 @@
-"""Collection episodes that start at the goal, the robot at rest (issue 15).
+"""Collection episodes that start at the goal, the robot at rest.
 
 BallChase's random start keeps the ball's centroid more than twice the goal tolerance away
 from the goal, and random torques reach the goal only while moving, so an exploring robot
@@ -6,7 +6,8 @@ almost never experiences what holding still at the goal does: the goal's row of 
 from passages through it. :class:`GoalStarts` makes a share of the collection episodes start
 with the ball near the goal instead (distance and bearing uniform in small ranges around the
 goal's 0.5 m straight ahead), the robot at rest; the exploration then goes on as usual. It is a
-choice of where exploration starts, like ``Args.collect_distance``; evaluation is unchanged.
+choice of where exploration starts (:class:`cvq.envs.collection.BallChaseCollection`); evaluation
+is unchanged.
 """
 from __future__ import annotations
 
