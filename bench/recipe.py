@@ -1,7 +1,7 @@
 """The README's agent block on cvq/BallChase-v0, seed by seed: does the library's recipe do what
 `cvq reproduce`'s enhanced row (annealed replay) does?
 
-    python bench/recipe.py --seeds 0-9                 # the report (about 3 minutes a seed here)
+    python bench/recipe.py --seeds 0-9                 # the report (docs/reproduction.md)
     python bench/recipe.py --seeds 100-102 --frames 50000
     python bench/recipe.py --seeds 0 --plain           # the old defaults: plain collection, fit only
 

@@ -138,17 +138,18 @@ md(r"""What the numbers say (one seed and 60,000 frames here; `cvq study --seeds
 gives the figures of record, README and `docs/reproduction.md`):
 
 * **The collection makes the paper's method work.** On the plain collection the goal's state has
-  never held still, and its greedy action drives on through the goal or stops short of it; on the
-  recommended collection the same learner reaches and holds the goal.
-* **Annealed replay** settles what a constant alpha leaves to the last few targets: over 20 seeds
-  it lifts the success from 70% (plain `cvq`) to 94%, its final error from 15 to 2 px.
+  hardly been seen and has never held still (compare the goal frames above), and the greedy policy
+  stops short of the goal; on the recommended collection the same learner reaches it and rests there.
+* **Annealed replay** settles what a constant alpha leaves to an entry's last few targets. On this
+  seed plain `cvq` needs no help; over 20 seeds the annealing lifts the success from 70% to 94%
+  and the final error from 15 to 2 px, where far-field stalls decided the plain rows.
 * **Tabular loses the ball** because its command is quantised: the nearest representative state's
-  best representative action, constant over a 32 x 27 px cell and jumping between the 25 torques
-  at its edge (jerk hundreds of times cvq's, figure 8). The state-action deviation problem bites it
-  harder: its state changes only when the ball crosses a cell edge, so one held action averages over
-  every place in the cell, and a full-torque turn learned there swings the ball across the
-  35-degree view and out of it. cvq's contribution values blend the neighbours' actions, and its
-  turn slows as the ball nears the centre column (the paper's figures 7 and 8).
+  best representative action, constant over a 32 x 27.5 px cell and jumping between the 25 torques
+  at its edge (its jerk is hundreds of times cvq's, figure 8). The state-action deviation problem
+  (section 3.3) bites it harder: its state changes only when the ball crosses a cell edge, so one
+  held action's value averages over every place in the cell, and a full-torque turn learned there
+  swings the ball across the 35-degree half-view and out of it. cvq's contribution values blend the
+  neighbours' actions, so its turn eases off as the ball nears the centre column (figures 7 and 8).
 
 `Agent.refine` (the authors' follow-up, Takeda et al. 2000, 2001) refines the state grid where the
 greedy action is discontinuous; on this data it did not help (`docs/refinement.md`)."""),
