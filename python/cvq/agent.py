@@ -31,109 +31,25 @@ Online learning (the paper's loop)::
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Dict, Literal, Optional, Sequence, Tuple, Type, TypeVar, Union
+from typing import Any, Dict, Optional, Sequence, Type, TypeVar, Union
 
 import numpy as np
-from gymnasium import spaces
 
 from cvq import _core, persist, saved_spaces
 from cvq import refinement
-from cvq.actions import ActionSet, discrete_space_action_set, is_discrete_space
-from cvq.data import box_bounds, np_random
+from cvq.actions import ActionSet
+from cvq.data import np_random
 from cvq.errors import finite_number, finite_row
 from cvq.replay import anneal, fit_until_stable
 from cvq.sb3 import EXPLORATION_DEFAULTS, SB3Protocol
+from cvq.space_grids import Interpolation, action_set, observation_grid, spaces_of
 from cvq.timing import TimingSpec
 
 __all__ = ["Agent"]
 
 #: the agent's ``method`` names and the core's learners behind them
 LEARNERS = {"cvq": _core.ContinuousQ, "tabular": _core.TabularQ}
-#: the state grid's interpolations (multilinear: eq. 2-3, the paper's)
-Interpolation = Literal["multilinear", "simplex"]
 _Self = TypeVar("_Self", bound="Agent")
-#: the most axes a state grid takes (the core's limit, ``MAX_AXES`` in src/grid.rs)
-MAX_STATE_AXES = 16
-
-
-def _spaces_of(first: Any, action_space: Any) -> Tuple[Any, Any]:
-    """``(observation_space, action_space)`` from an env or vector env passed first, or the two
-    spaces as given."""
-    if hasattr(first, "single_observation_space"):
-        spaces = (first.single_observation_space, first.single_action_space)
-    elif hasattr(first, "observation_space") and hasattr(first, "action_space"):
-        spaces = (first.observation_space, first.action_space)
-    else:
-        return first, action_space
-    if action_space is not None:
-        raise TypeError("Agent: pass an env, or its observation_space and action_space, not an env "
-                        "and an action_space")
-    return spaces
-
-
-def _axes(bad: np.ndarray) -> str:
-    """``"axis 1 is"``, ``"axes 1 and 3 are"``, ``"axes 0, 1 and 3 are"``."""
-    names = [str(int(k)) for k in bad]
-    if len(names) == 1:
-        return f"axis {names[0]} is"
-    return f"axes {', '.join(names[:-1])} and {names[-1]} are"
-
-
-def _check_bounded(what: str, lo: np.ndarray, hi: np.ndarray) -> None:
-    """A grid needs a finite box: name the unbounded axes and say how to bound them."""
-    bad = np.flatnonzero(~(np.isfinite(lo) & np.isfinite(hi)))
-    if bad.size:
-        raise ValueError(
-            f"{what} {_axes(bad)} unbounded (low {lo.tolist()}, high {hi.tolist()}); a grid needs "
-            f"finite bounds: pass {what}_low=[...] and {what}_high=[...] to cvq.Agent, one value per "
-            f"axis (e.g. the range the task visits); inputs outside them are clamped to the box.")
-
-
-def _check_not_an_image(space: Any) -> None:
-    """A grid has one axis per observation value, at most :data:`MAX_STATE_AXES`: an image (or a
-    flattened one) is refused here, with the way out, before any other check speaks of axes."""
-    size = int(np.prod(getattr(space, "shape", None) or (0,)))
-    if isinstance(space, spaces.Box) and size > MAX_STATE_AXES:
-        raise ValueError(
-            f"observation: {size} values per observation (shape {space.shape}) cannot be the axes of a "
-            f"grid of representative states (at most {MAX_STATE_AXES}); an image needs a feature "
-            f"extractor that turns it into a few values first, such as cvq/BallChase-v0's "
-            f"observation='centroid' (the ball's centroid in the image, 2 values)")
-
-
-def _grid(space: Any, low: Any, high: Any, num: Any, what: str, num_name: str,
-          interpolation: Interpolation = "multilinear") -> _core.Grid:
-    """A grid over a space's box; the core checks the numbers, this adds which argument."""
-    if what == "observation":
-        _check_not_an_image(space)
-    lo, hi = box_bounds(space, what, low, high)
-    try:
-        return _core.Grid(lo, hi, num, interpolation=interpolation)
-    except _core.ArgumentError as e:
-        reason = str(e).split(": ", 1)[-1]
-        if e.arg == "num":
-            raise ValueError(f"{num_name}: {reason}") from None
-        if e.arg == "interpolation":
-            raise ValueError(f"interpolation: {reason}") from None
-        _check_bounded(what, lo, hi)
-        raise ValueError(f"{what}: {e}") from None
-
-
-def _action_set(space: Any, low: Any, high: Any, num: Any) -> ActionSet:
-    """The agent's actions: a Discrete space's own set (``Grid.discrete(n)``, nothing to choose),
-    else a grid of ``num`` points per axis over the Box (5 by default, the paper's)."""
-    if is_discrete_space(space):
-        given = [name for name, v in (("action_num", num), ("action_low", low), ("action_high", high))
-                 if v is not None]
-        if given:
-            raise ValueError(f"{given[0]}: the action space {space!r} is a discrete set of actions, "
-                             f"used as it is (cvq.Grid.discrete({int(space.n)})); do not pass "
-                             f"{' or '.join(given)}")
-        return ActionSet(*discrete_space_action_set(space))
-    if space is not None and not isinstance(space, spaces.Box):
-        raise ValueError(f"action: cvq takes a 1-D gymnasium Box (continuous values) or a Discrete "
-                         f"action space, got {type(space).__name__}: {space!r}")
-    return ActionSet(_grid(space, low, high, 5 if num is None else num, "action", "action_num"))
 
 
 class Agent(SB3Protocol):
@@ -194,7 +110,7 @@ class Agent(SB3Protocol):
                  timeout: Optional[int] = None, hysteresis: Optional[float] = None,
                  same_vertex: Optional[bool] = None, *, observation_low=None, observation_high=None,
                  action_low=None, action_high=None, interpolation: Interpolation = "multilinear"):
-        observation_space, action_space = _spaces_of(observation_space, action_space)
+        observation_space, action_space = spaces_of(observation_space, action_space)
         if method not in LEARNERS:
             raise ValueError(f"method must be one of {tuple(LEARNERS)}, got {method!r}")
         if observation_space is None and (observation_low is None or observation_high is None):
@@ -202,10 +118,9 @@ class Agent(SB3Protocol):
         if action_space is None and (action_low is None or action_high is None):
             raise ValueError("action_space is required (or an env, or action_low and action_high)")
         spec = TimingSpec.of(timing, timeout, hysteresis, same_vertex)
-        state_grid = _grid(observation_space, observation_low, observation_high, state_num,
-                           "observation", "state_num", interpolation)
-        actions = _action_set(action_space, action_low, action_high, action_num)
-        learner = LEARNERS[method](state_grid, actions.grid, alpha=alpha, gamma=gamma)
+        states = observation_grid(observation_space, observation_low, observation_high, state_num, interpolation)
+        actions = action_set(action_space, action_low, action_high, action_num)
+        learner = LEARNERS[method](states, actions.grid, alpha=alpha, gamma=gamma)
         self._setup(learner, method, seed, spec, actions.start)
         self.observation_space = observation_space
         self.action_space = action_space
@@ -446,7 +361,7 @@ class Agent(SB3Protocol):
             spec = TimingSpec(settings["timing"], settings["timeout"], settings["hysteresis"],
                               settings["same_vertex"])
             self._setup(learner, method, settings["seed"], spec, int(settings.get("action_start", 0)))
-            # files of cvq 0.3 and before kept neither the spaces nor SB3's counters
+            # files saved before the spaces and SB3's counters were kept load with none
             self.observation_space = saved_spaces.rebuild(settings.get("observation_space"))
             self.action_space = saved_spaces.rebuild(settings.get("action_space"))
             self.num_timesteps = int(settings.get("num_timesteps", 0))
@@ -493,7 +408,7 @@ class Agent(SB3Protocol):
         if env is not None and not (hasattr(env, "observation_space") or hasattr(env, "single_observation_space")):
             raise TypeError(f"load: env must be a gymnasium env or vector env, got {type(env).__name__}")
         if env is not None:
-            observation_space, action_space = _spaces_of(env, None)
+            observation_space, action_space = spaces_of(env, None)
         self = persist.load(path, expect=cls)
         self._take_spaces(observation_space, action_space, "load")
         return self

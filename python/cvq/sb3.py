@@ -9,7 +9,7 @@ SB3 itself is needed only by SB3's own objects (``logger``, a list of callbacks)
 """
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Tuple, Type, TypeVar
+from typing import Any, Dict, Optional, Tuple, TypeVar
 
 import numpy as np
 

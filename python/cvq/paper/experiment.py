@@ -199,9 +199,9 @@ def train(agent: Agent, data: Dataset, args: Args, enhanced: bool = False) -> Di
     if not enhanced:
         return agent.fit(data, max_sweeps=args.max_sweeps, patience=args.patience, shuffle=shuffle,
                          progress=args.progress)
-    history = agent.refine(data, rounds=args.refine_rounds, threshold=args.refine_threshold,
-                           min_experiences=args.refine_min_experiences, max_sweeps=args.max_sweeps,
-                           patience=args.patience, shuffle=shuffle, progress=args.progress)
+    agent.refine(data, rounds=args.refine_rounds, threshold=args.refine_threshold,
+                 min_experiences=args.refine_min_experiences, max_sweeps=args.max_sweeps,
+                 patience=args.patience, shuffle=shuffle, progress=args.progress)
     if args.anneal_halvings is not None:
         agent.anneal(data, halvings=args.anneal_halvings, every=args.anneal_every, tail=args.anneal_tail,
                      shuffle=shuffle, progress=args.progress)
