@@ -3,16 +3,14 @@ reset and step, reset options, the task's rewards and ends, dynamics, argument c
 from __future__ import annotations
 
 import math
-import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 import cvq
 import cvq.envs
-from chase import make, run
+from chase import check_env_warnings, make, run
 from cvq.envs import ENV_ID, GOAL, IMAGE_SIZE, MAX_EPISODE_STEPS
 from cvq.envs.ball_chase import BallChaseEnv
 from cvq.envs.camera import segment_ball
@@ -37,10 +35,7 @@ def test_registered_and_made_through_gymnasium() -> None:
 def test_check_env(observation: str, render_mode: str | None) -> None:
     # built directly (no spec) so check_env does not try "human", which needs a display
     env = make(observation=observation, render_mode=render_mode)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env)
-    messages = [str(w.message) for w in caught if "alternative render modes" not in str(w.message)]
+    messages = check_env_warnings(env)
     assert not messages, messages
     env.close()
 
@@ -48,10 +43,8 @@ def test_check_env(observation: str, render_mode: str | None) -> None:
 @pytest.mark.parametrize("render_mode", [None, "rgb_array"])
 def test_check_env_analytic(render_mode: str | None) -> None:
     env = make(camera="analytic", render_mode=render_mode)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env)
-    assert not [w for w in caught if "alternative render modes" not in str(w.message)]
+    messages = check_env_warnings(env)
+    assert not messages, messages
     env.close()
 
 

@@ -3,15 +3,14 @@ starts by difficulty, the lost states, bad options and determinism."""
 from __future__ import annotations
 
 import math
-import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
 
 import cvq.envs
 from cvq.envs import IMAGE_SIZE, SHOOT_ENV_ID, SHOOT_MAX_EPISODE_STEPS
+from chase import check_env_warnings
 from cvq.envs.ball_shoot import BallShootEnv
 from cvq.envs.camera import segment_ball, segment_goal
 from cvq.envs.shoot_task import GOAL_SCORED, OUT_OF_FIELD
@@ -67,11 +66,8 @@ def test_registered_spaces_and_time_limit() -> None:
 @pytest.mark.parametrize("render_mode", [None, "rgb_array"])
 def test_check_env(camera: str, render_mode: str | None) -> None:
     e = BallShootEnv(camera=camera, render_mode=render_mode)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(e)
-    assert not [str(w.message) for w in caught
-                if "alternative render modes" not in str(w.message)]
+    messages = check_env_warnings(e)
+    assert not messages, messages
     e.close()
 
 
