@@ -66,13 +66,13 @@ def test_quick_metrics_schema(quick_run):
 @pytest.mark.xdist_group("quick_run")  # one worker runs it
 def test_quick_run_learns(quick_run):
     """Fails if learning breaks (quick settings, seed 0, the default seed): the paper's claim,
-    cvq against tabular on the same data, and issue 8's jerk target for cvq_refined."""
+    cvq against tabular on the same data, and the jerk target (a tenth of tabular's) for cvq_annealed."""
     m = json.loads((quick_run[0] / "metrics.json").read_text())
     cvq_, tab, ref = m["cvq"], m["tabular"], m["cvq_annealed"]
     assert cvq_["ball_lost_rate"] < tab["ball_lost_rate"], (cvq_, tab)
     assert cvq_["jerk"] <= tab["jerk"] / 10, (cvq_["jerk"], tab["jerk"])
     assert ref["jerk"] <= tab["jerk"] / 10 and ref["ball_lost_rate"] < tab["ball_lost_rate"], (ref, tab)
-    # issue 15's frozen settings: no refinement round, then the annealed replay (3 halvings of
+    # the frozen defaults: no refinement round, then the annealed replay (3 halvings of
     # alpha, 10 sweeps each, 20 at alpha / 8) of cvq's learner on the same data
     assert ref["refine"]["vertices"] == 81 and ref["refine"]["rounds"] == []
     alpha = m["config"]["alpha"]
