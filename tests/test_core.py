@@ -1033,19 +1033,34 @@ def test_update_timing_arguments_and_pickling():
         t.fire_times(np.zeros((4, 2)))
     for back in (pickle.loads(pickle.dumps(t)), copy.deepcopy(t)):
         assert (back.timeout, back.hysteresis, back.same_vertex) == (5, 0.0, False)
-    # a deep copy taken mid-interval goes on as the original does
-    t.reset([3.0])
-    t.step([3.0])
-    twin = copy.deepcopy(t)
-    assert twin.frames_since_update == 1
-    assert [twin.step([3.0]) for _ in range(6)] == [t.step([3.0]) for _ in range(6)] \
-        == [False, False, False, True, False, False]
 
 
-@pytest.mark.xfail(strict=True, reason="UpdateTiming.__reduce__ gives only the constructor's "
-                   "arguments: an unpickled timing has lost its open interval")
 def test_update_timing_pickle_keeps_the_open_interval():
     t = cvq.UpdateTiming(cvq.Grid([0.0], [8.0], [9]), timeout=5, hysteresis=0.0)
     t.reset([3.0])
     t.step([3.0])
-    assert pickle.loads(pickle.dumps(t)).frames_since_update == 1
+    # a pickle or a deep copy taken mid-interval goes on as the original does
+    for twin in (pickle.loads(pickle.dumps(t)), copy.deepcopy(t)):
+        original = copy.copy(t)
+        assert twin.frames_since_update == 1
+        assert [twin.step([3.0]) for _ in range(6)] == [original.step([3.0]) for _ in range(6)] \
+            == [False, False, False, True, False, False]
+
+
+def test_update_timing_damaged_state_is_refused_naming_the_key():
+    t = cvq.UpdateTiming(cvq.Grid([0.0], [8.0], [9]), timeout=5, hysteresis=0.0)
+    t.reset([3.0])
+    t.step([3.0])
+    state = t.__getstate__()
+    assert cvq.UpdateTiming.from_state(state).__getstate__().keys() == state.keys()
+    for key, value in (("frames_since_update", 5), ("frames_since_update", -1),
+                       ("anchor_vertex", 9), ("running_max", float("nan")),
+                       ("reason", "late"), ("armed", "yes"), ("timeout", 0)):
+        with pytest.raises(ValueError, match=key):
+            cvq.UpdateTiming.from_state({**state, key: value})
+    with pytest.raises(ValueError, match="dominant_vertex: missing"):
+        cvq.UpdateTiming.from_state({k: v for k, v in state.items() if k != "dominant_vertex"})
+    with pytest.raises(cvq.ArgumentError, match="frames_since_update"):
+        cvq.UpdateTiming.from_state({**state, "frames_since_update": 7})
+    with pytest.raises(ValueError, match="state: expected the dict"):
+        cvq.UpdateTiming.from_state([1, 2])

@@ -844,10 +844,29 @@ class UpdateTiming:
         """The representative states whose contribution values are watched."""
 
     def __copy__(self) -> Self:
-        """An exact copy, its place in the episode included; ``copy.deepcopy`` is the same.
-        A pickle keeps the settings and the grid, and starts afresh (as after construction)."""
+        """An exact copy, its place in the episode included; ``copy.deepcopy`` is the same,
+        and so is a pickle (through :meth:`__getstate__` and :meth:`from_state`)."""
 
     def __deepcopy__(self, memo: object, /) -> Self: ...
+    def __getstate__(self) -> dict[str, object]:
+        """The timing's whole state, the open interval included: its settings (``timeout``,
+        ``hysteresis``, ``same_vertex``), its place in the episode (``started``,
+        ``frames_since_update``, ``dominant_vertex``, ``anchor_vertex``, ``anchor_value``,
+        ``running_max``, ``armed``, ``period_fired``, ``reason``) and the state grid under
+        ``state_`` (the keys of :meth:`Grid.__getstate__`). :meth:`from_state` reads it back.
+        """
+
+    @classmethod
+    def from_state(cls, state: dict[str, object]) -> UpdateTiming:
+        """Rebuilds a timing from the dict :meth:`__getstate__` returned; it goes on stepping
+        exactly as the one that was saved would.
+
+        Raises:
+            ValueError: a key is missing or damaged, or the state is one no timing can be in
+                (an interval of ``timeout`` frames or more, a vertex off the grid, a
+                contribution value that is not finite); the message names the key.
+        """
+
     def fire_times(self, trajectory: ArrayLike) -> NDArray[np.int64]:
         """Offline segmentation of a trajectory: the frames at which :meth:`step` fires.
 

@@ -277,9 +277,7 @@ impl PyGrid {
     #[doc = pydoc!("Grid.from_state")]
     #[classmethod]
     fn from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
-        let state = state.cast::<PyDict>().map_err(|_| {
-            PyValueError::new_err("state: expected the dict that __getstate__ returns")
-        })?;
+        let state = super::state_dict(state)?;
         Ok(grid_from_state(state, "")?.into())
     }
 

@@ -436,9 +436,7 @@ impl PyLearner {
         state: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let py = cls.py();
-        let state = state.cast::<PyDict>().map_err(|_| {
-            PyValueError::new_err("state: expected the dict that __getstate__ returns")
-        })?;
+        let state = super::state_dict(state)?;
         let (obj, kind) = restore(py, state)?;
         if !obj.is_instance(cls)? {
             return Err(PyValueError::new_err(format!(

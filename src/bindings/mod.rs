@@ -122,6 +122,13 @@ pub fn field<'py>(state: &Bound<'py, PyDict>, key: &str) -> PyResult<Bound<'py, 
         .ok_or_else(|| PyValueError::new_err(format!("{key}: missing from the state")))
 }
 
+/// The dict a `from_state` classmethod was given.
+pub fn state_dict<'a, 'py>(state: &'a Bound<'py, PyAny>) -> PyResult<&'a Bound<'py, PyDict>> {
+    state
+        .cast::<PyDict>()
+        .map_err(|_| PyValueError::new_err("state: expected the dict that __getstate__ returns"))
+}
+
 pub fn damaged(key: &str, what: &str, v: &Bound<'_, PyAny>) -> PyErr {
     let shown = v.repr().map(|r| r.to_string()).unwrap_or_default();
     PyValueError::new_err(format!("{key}: expected {what}, got {shown}"))

@@ -3,11 +3,52 @@ use std::sync::{Mutex, MutexGuard};
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::sync::MutexExt;
-use pyo3::types::PyTuple;
+use pyo3::types::{PyDict, PyTuple, PyType};
 
-use super::grid::PyGrid;
-use super::{as_i64, Floats};
-use crate::learning::timing::{TimingRule, UpdateTiming};
+use super::grid::{grid_from_state, grid_state, PyGrid};
+use super::{as_i64, count_arg, damaged, field, number_field, Floats};
+use crate::learning::timing::{Reason, TimingRule, TimingState, UpdateTiming};
+
+fn bool_field(state: &Bound<'_, PyDict>, key: &str) -> PyResult<bool> {
+    let v = field(state, key)?;
+    v.extract::<bool>().map_err(|_| damaged(key, "a bool", &v))
+}
+
+fn count_field(state: &Bound<'_, PyDict>, key: &str) -> PyResult<usize> {
+    let v = field(state, key)?;
+    count_arg(&v, key).map_err(|_| damaged(key, "a whole number >= 0", &v))
+}
+
+/// Reads back what `__getstate__` wrote; the core checks that the rule could be in that state.
+fn timing_from_state(state: &Bound<'_, PyDict>) -> PyResult<UpdateTiming> {
+    let v = field(state, "reason")?;
+    let last_reason = if v.is_none() {
+        None
+    } else {
+        let name: String = v
+            .extract()
+            .map_err(|_| damaged("reason", "a reason name or None", &v))?;
+        Some(Reason::parse("reason", &name)?)
+    };
+    let s = TimingState {
+        timeout: count_field(state, "timeout")?,
+        hysteresis: number_field(state, "hysteresis")?,
+        same_vertex: bool_field(state, "same_vertex")?,
+        started: bool_field(state, "started")?,
+        frames_since_update: count_field(state, "frames_since_update")?,
+        current_vertex: count_field(state, "dominant_vertex")?,
+        anchor_vertex: count_field(state, "anchor_vertex")?,
+        anchor_value: number_field(state, "anchor_value")?,
+        running_max: number_field(state, "running_max")?,
+        armed: bool_field(state, "armed")?,
+        period_fired: bool_field(state, "period_fired")?,
+        last_reason,
+    };
+    Ok(UpdateTiming::from_state(
+        grid_from_state(state, "state")?,
+        s,
+    )?)
+}
 
 #[doc = pydoc!("UpdateTiming")]
 #[pyclass(name = "UpdateTiming", module = "cvq._core", frozen)]
@@ -125,22 +166,43 @@ impl PyUpdateTiming {
         self.__copy__(py)
     }
 
+    #[doc = pydoc!("UpdateTiming.__getstate__")]
+    fn __getstate__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        // A copy taken under the lock; the Python objects are built after it is released.
+        let (grid, s) = {
+            let l = self.lock(py);
+            (l.grid().clone(), l.rule().state())
+        };
+        let d = PyDict::new(py);
+        d.set_item("timeout", s.timeout)?;
+        d.set_item("hysteresis", s.hysteresis)?;
+        d.set_item("same_vertex", s.same_vertex)?;
+        d.set_item("started", s.started)?;
+        d.set_item("frames_since_update", s.frames_since_update)?;
+        d.set_item("dominant_vertex", s.current_vertex)?;
+        d.set_item("anchor_vertex", s.anchor_vertex)?;
+        d.set_item("anchor_value", s.anchor_value)?;
+        d.set_item("running_max", s.running_max)?;
+        d.set_item("armed", s.armed)?;
+        d.set_item("period_fired", s.period_fired)?;
+        d.set_item("reason", s.last_reason.map(|r| r.as_str()))?;
+        grid_state(&d, "state", &grid)?;
+        Ok(d)
+    }
+
+    #[doc = pydoc!("UpdateTiming.from_state")]
+    #[classmethod]
+    fn from_state(_cls: &Bound<'_, PyType>, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let state = super::state_dict(state)?;
+        Ok(PyUpdateTiming {
+            inner: Mutex::new(timing_from_state(state)?),
+        })
+    }
+
     fn __reduce__<'py>(
         slf: &Bound<'py, Self>,
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
-        let py = slf.py();
-        let (g, t, h, s) = {
-            let l = slf.get().lock(py);
-            let t = l.rule();
-            (
-                l.grid().clone(),
-                t.timeout(),
-                t.hysteresis(),
-                t.same_vertex(),
-            )
-        };
-        let args = (PyGrid::from(g), t, h, s).into_pyobject(py)?;
-        Ok((slf.get_type().into_any(), args))
+        super::reduce_via_from_state(slf, slf.get().__getstate__(slf.py())?)
     }
 
     fn __repr__(&self, py: Python<'_>) -> String {

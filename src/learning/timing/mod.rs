@@ -88,14 +88,52 @@ impl Reason {
     }
 }
 
+impl Reason {
+    /// The reason that [`Reason::as_str`] names; `arg` is the argument it came in.
+    pub fn parse(arg: &str, name: &str) -> Result<Self> {
+        match name {
+            "peak" => Ok(Reason::Peak),
+            "timeout" => Ok(Reason::Timeout),
+            "terminal" => Ok(Reason::Terminal),
+            other => Err(CoreError::new(
+                arg,
+                format!("expected \"peak\", \"timeout\" or \"terminal\", got {other:?}"),
+            )),
+        }
+    }
+}
+
 impl std::fmt::Display for Reason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.as_str())
     }
 }
 
+/// Everything a [`TimingRule`] holds, its place in the open interval included, as plain
+/// fields: what [`TimingRule::state`] exports and [`TimingRule::from_state`] checks and restores.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TimingState {
+    pub timeout: usize,
+    pub hysteresis: f64,
+    pub same_vertex: bool,
+    /// whether a first state was fed (by `reset` or `step`)
+    pub started: bool,
+    pub frames_since_update: usize,
+    /// dominant vertex at the last frame fed
+    pub current_vertex: usize,
+    /// dominant vertex at the last update (anchor)
+    pub anchor_vertex: usize,
+    /// dominant contribution value at the anchor
+    pub anchor_value: f64,
+    /// running maximum of the dominant contribution since max(period start, anchor)
+    pub running_max: f64,
+    pub armed: bool,
+    pub period_fired: bool,
+    pub last_reason: Option<Reason>,
+}
+
 /// Online "time to update" detector of the paper's section 3.3 (rule in the module docs).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct TimingRule {
     timeout: usize,
     hysteresis: f64,
@@ -252,6 +290,68 @@ impl TimingRule {
         self.same_vertex
     }
 
+    /// The detector's whole state, mid-interval included.
+    pub fn state(&self) -> TimingState {
+        TimingState {
+            timeout: self.timeout,
+            hysteresis: self.hysteresis,
+            same_vertex: self.same_vertex,
+            started: self.started,
+            frames_since_update: self.frames_since_update,
+            current_vertex: self.current_vertex,
+            anchor_vertex: self.anchor_vertex,
+            anchor_value: self.anchor_value,
+            running_max: self.running_max,
+            armed: self.armed,
+            period_fired: self.period_fired,
+            last_reason: self.last_reason,
+        }
+    }
+
+    /// A detector that goes on where the one that exported `s` stood. A state no detector can
+    /// reach is refused, naming the field: an interval already `timeout` frames long (it
+    /// would have fired), a contribution value that is not finite, or an unstarted detector
+    /// with an open interval.
+    pub fn from_state(s: TimingState) -> Result<Self> {
+        let mut t = Self::new(s.timeout, s.hysteresis, s.same_vertex)?;
+        if s.frames_since_update >= s.timeout {
+            return Err(CoreError::new(
+                "frames_since_update",
+                format!(
+                    "must be below timeout ({}), got {}",
+                    s.timeout, s.frames_since_update
+                ),
+            ));
+        }
+        for (arg, v) in [
+            ("anchor_value", s.anchor_value),
+            ("running_max", s.running_max),
+        ] {
+            if !v.is_finite() {
+                return Err(CoreError::new(arg, format!("must be finite, got {v}")));
+            }
+        }
+        if !s.started && s.frames_since_update > 0 {
+            return Err(CoreError::new(
+                "frames_since_update",
+                format!(
+                    "must be 0 before the first state, got {}",
+                    s.frames_since_update
+                ),
+            ));
+        }
+        t.started = s.started;
+        t.frames_since_update = s.frames_since_update;
+        t.current_vertex = s.current_vertex;
+        t.anchor_vertex = s.anchor_vertex;
+        t.anchor_value = s.anchor_value;
+        t.running_max = s.running_max;
+        t.armed = s.armed;
+        t.period_fired = s.period_fired;
+        t.last_reason = s.last_reason;
+        Ok(t)
+    }
+
     /// Offline segmentation of a trajectory (row-major `T x n`): the frame indices that fire,
     /// using a fresh detector with this one's settings (`self` is not changed). Row 0 is the
     /// reset state and never fires; rows 1.. are stepped with `terminal = false`.
@@ -276,7 +376,7 @@ impl TimingRule {
 
 /// The time to update of a user: a [`TimingRule`] watching the representative states of a
 /// [`Grid`], with every input checked (the Python `UpdateTiming`).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct UpdateTiming {
     grid: Grid,
     rule: TimingRule,
@@ -287,6 +387,28 @@ impl UpdateTiming {
     pub fn new(grid: Grid, timeout: i64, hysteresis: f64, same_vertex: bool) -> Result<Self> {
         grid.check_state_grid("state_grid")?;
         let rule = TimingRule::new(check_count("timeout", timeout)?, hysteresis, same_vertex)?;
+        Ok(UpdateTiming { grid, rule })
+    }
+
+    /// A timing on `grid` that goes on from an exported [`TimingState`] (checked as by
+    /// [`TimingRule::from_state`]; its vertices must lie on `grid`).
+    pub fn from_state(grid: Grid, s: TimingState) -> Result<Self> {
+        grid.check_state_grid("state_grid")?;
+        for (arg, v) in [
+            ("dominant_vertex", s.current_vertex),
+            ("anchor_vertex", s.anchor_vertex),
+        ] {
+            if v >= grid.len() {
+                return Err(CoreError::new(
+                    arg,
+                    format!(
+                        "must be a vertex of the state grid (< {}), got {v}",
+                        grid.len()
+                    ),
+                ));
+            }
+        }
+        let rule = TimingRule::from_state(s)?;
         Ok(UpdateTiming { grid, rule })
     }
 

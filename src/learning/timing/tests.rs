@@ -536,3 +536,50 @@ fn nan_state_does_not_panic() {
     assert_eq!(t.step(&NanGrid, &[0.0], false), None);
     assert_eq!(t.step(&NanGrid, &[0.0], false), Some(Reason::Timeout));
 }
+
+#[test]
+fn exported_state_restores_an_equal_rule_mid_interval() {
+    // A pass by vertex 3 along a line: the copy goes on firing as the original does.
+    let path = line(&[1.0], &[6.0], 40);
+    let mut t = timing(25, 0.0, false);
+    t.reset(&G, &path[..1]);
+    for x in path[1..12].chunks(1) {
+        t.step(&G, x, false);
+    }
+    assert!(
+        t.frames_since_update() > 0,
+        "the test wants an open interval"
+    );
+    let mut back = TimingRule::from_state(t.state()).unwrap();
+    assert_eq!(back, t);
+    for x in path[12..].chunks(1) {
+        assert_eq!(back.step(&G, x, false), t.step(&G, x, false));
+    }
+    assert_eq!(back, t);
+}
+
+#[test]
+fn damaged_state_is_refused_naming_the_field() {
+    let mut t = timing(5, 0.0, false);
+    t.reset(&G, &[3.0]);
+    t.step(&G, &[3.0], false);
+    let bad = |f: fn(&mut TimingState)| {
+        let mut s = t.state();
+        f(&mut s);
+        TimingRule::from_state(s).unwrap_err().arg
+    };
+    assert_eq!(bad(|s| s.timeout = 0), "timeout");
+    assert_eq!(bad(|s| s.hysteresis = f64::NAN), "hysteresis");
+    assert_eq!(bad(|s| s.frames_since_update = 5), "frames_since_update");
+    assert_eq!(bad(|s| s.started = false), "frames_since_update");
+    assert_eq!(bad(|s| s.running_max = f64::INFINITY), "running_max");
+    assert_eq!(bad(|s| s.anchor_value = f64::NAN), "anchor_value");
+    let g = Grid::uniform(&[0.0], &[8.0], &[9]).unwrap();
+    let mut s = t.state();
+    s.anchor_vertex = 9;
+    assert_eq!(
+        UpdateTiming::from_state(g, s).unwrap_err().arg,
+        "anchor_vertex"
+    );
+    assert_eq!(Reason::parse("reason", "late").unwrap_err().arg, "reason");
+}
