@@ -150,6 +150,7 @@ print("HUMAN OK")
 """
 
 
+@pytest.mark.slow  # a pybullet GUI under Xvfb
 def test_human_mode_under_a_display() -> None:
     """check_env in "human" mode (pybullet GUI), in a subprocess: needs an X display, or
     xvfb-run to make one. About 10 s (the GUI's start-up and software OpenGL)."""

@@ -104,8 +104,8 @@ def test_same_seed_same_metrics(tmp_path):
     assert m1 == m2
 
 
-# the default, terminal, in the slow tier (the whole runs collect with it)
-@pytest.mark.parametrize("mode", [pytest.param("terminal", marks=pytest.mark.slow), "continue"])
+@pytest.mark.slow  # two collections of the pipeline's goal modes
+@pytest.mark.parametrize("mode", ["terminal", "continue"])
 def test_collect_goal_modes(mode):
     """collect_goal only changes what the goal does during collection: terminal (a terminal
     experience with the goal reward) or continue (rewarded experiences that bootstrap)."""
@@ -138,6 +138,7 @@ def test_collect_goal_modes(mode):
         assert any(int(grid.nearest(x)) == i for x in d.x[rewarded])
 
 
+@pytest.mark.slow  # collects 20,000 frames
 def test_collect_explore_representative():
     """explore="representative" draws each interval's action uniformly among the action grid's
     vertices (exact (0, 0) included), seeded; "uniform" keeps continuous torques."""

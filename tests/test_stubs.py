@@ -61,6 +61,7 @@ def finish(proc: subprocess.Popen[str]) -> tuple[int, str]:
     return proc.returncode, out
 
 
+@pytest.mark.slow  # mypy's stubtest imports and inspects the whole built module
 @pytest.mark.xdist_group("stubs")  # one worker starts the two checks
 def test_stubtest_matches_the_built_module(checks) -> None:
     rc, out = finish(checks["stubtest"])

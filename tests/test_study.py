@@ -215,6 +215,7 @@ def pool_study(tmp_path_factory):
     return out, result
 
 
+@pytest.mark.slow  # whole study runs on a process pool
 @pytest.mark.xdist_group("study")  # shares pool_study
 def test_pool_study_files(pool_study):
     out, result = pool_study
@@ -230,6 +231,7 @@ def test_pool_study_files(pool_study):
         assert run["metrics"]["figures"] == {}
 
 
+@pytest.mark.slow  # whole study runs on a process pool
 @pytest.mark.xdist_group("study")  # shares pool_study
 def test_pool_study_aggregates_the_run_files(pool_study):
     out, result = pool_study
@@ -256,6 +258,7 @@ def test_pool_study_aggregates_the_run_files(pool_study):
     assert f"{st['mean']:.2e} [{st['ci95'][0]:.2e}, {st['ci95'][1]:.2e}]" in md[4]
 
 
+@pytest.mark.slow  # whole study runs on a process pool
 @pytest.mark.xdist_group("study")  # shares pool_study
 def test_a_study_run_is_the_reproduce_run(pool_study, tmp_path):
     """The study calls experiment.run: its run file holds what `run` itself returns for the seed."""
@@ -326,6 +329,7 @@ def test_ray_crashed_worker_fails_its_run_only(local_ray):
     assert got[1]["status"] == "failed" and "Ray task failed" in got[1]["error"]
 
 
+@pytest.mark.slow  # whole study runs on a process pool
 def test_failed_runs_are_reported_and_the_others_go_on(tmp_path):
     """collect_frames=1 passes every check but collects no experience, which only the run can
     tell: that group fails with its error (one line on stderr), the other group runs, with its
@@ -349,6 +353,7 @@ def test_failed_runs_are_reported_and_the_others_go_on(tmp_path):
     assert "1 failed" in p.stdout and str(tmp_path.resolve() / "study.json") in p.stdout
 
 
+@pytest.mark.slow  # whole study runs on a process pool
 def test_a_study_that_finished_no_run_does_not_claim_its_folder(tmp_path, capsys):
     """Every run failed: the folder is free for the next study, with or without --resume."""
     sets = [kv for kv in TINY if not kv.startswith("collect_frames=")]
@@ -467,6 +472,7 @@ def test_cli_unwritable_out(tmp_path, capsys):
     assert f.read_text() == "x"
 
 
+@pytest.mark.slow  # whole study runs on a process pool
 @pytest.mark.xdist_group("study")  # shares pool_study
 def test_cli_refuses_a_folder_of_another_study(pool_study, tmp_path, capsys):
     src, _ = pool_study
@@ -487,6 +493,7 @@ def test_cli_refuses_a_folder_of_another_study(pool_study, tmp_path, capsys):
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before
 
 
+@pytest.mark.slow  # whole study runs on a process pool
 @pytest.mark.xdist_group("study")  # shares pool_study
 def test_cli_resume_of_a_finished_study_runs_nothing(pool_study, tmp_path, capsys):
     src, result = pool_study
