@@ -62,11 +62,11 @@ def test_collection_settings_are_checked(bad, match):
 
 
 def test_the_pipeline_collects_the_recipe(tmp_path):
-    """Stage 1 of `cvq reproduce` is the README's collect on the same seed: one mechanism."""
+    """Stage 1 of `cvq reproduce` in one stream is the README's collect on the same seed: one mechanism."""
     from cvq.paper import experiment
     from cvq.paper.args import Args
 
-    args = Args.quick(collect_frames=3_000, seed=3, progress=False)
+    args = Args.quick(collect_frames=3_000, seed=3, progress=False, collect_streams=1)
     assert experiment.collection_spec(args) == BallChaseCollection()
     run = experiment.Run(args, out=tmp_path, quiet=True)
     env = experiment.collection_env(args)

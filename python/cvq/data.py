@@ -213,6 +213,9 @@ def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: Union[b
     each interval ended, and, for each key of ``info_flags`` (boolean entries of the env's
     ``info``), the frames on which it was true, the episodes in which it ever was, and the
     episodes that terminated with it (``cvq.paper.experiment.TASK_FLAGS`` are BallChase's).
+
+    On several cores: :func:`cvq.streams.collect_streams` splits ``frames`` into seeded streams,
+    one process each, merged in a fixed order (its one stream is this function's data set).
     """
     if frames < 1:
         raise ValueError(f"frames must be >= 1, got {frames}")

@@ -29,7 +29,7 @@ MAX_SEED = 2**31 - 1
 #: fields that count something: at least 1 (None, where allowed, keeps a default)
 #: the env's recommended collection: the collection settings' defaults
 RECOMMENDED = BallChaseCollection()
-COUNTS = ("collect_frames", "timeout", "max_sweeps", "patience", "refine_min_experiences", "eval_frames",
+COUNTS = ("collect_frames", "collect_streams", "timeout", "max_sweeps", "patience", "refine_min_experiences", "eval_frames",
           "batch_starts", "workers", "fig9_frames", "anneal_every", "anneal_tail")
 
 
@@ -43,6 +43,10 @@ class Args:
     """seed of everything: collection resets and actions, learners, evaluation starts"""
     collect_frames: int = 400_000
     """frames (1/30 s each) of random exploration to collect (paper: random action selection)"""
+    collect_streams: int = 2
+    """seeded streams the collection frames are split into, each in its own process (at most
+    ``workers`` at a time; ``cvq.streams.collect_streams``): the same data set for the same seed
+    and streams whatever the processes; 1 is the single stream of ``cvq.data.collect``"""
     collect_camera: Camera = "analytic"
     """camera of the collection env: "analytic" (projected centroid, fast) or "render" (segmented image)"""
     collect_distance: Tuple[float, float] = RECOMMENDED.start_distance_range
@@ -117,7 +121,7 @@ class Args:
     bearing_fraction: float = 0.8
     """batch bearings are spread evenly over +-bearing_fraction x the widest bearing still in view at step_distance"""
     workers: int = 2
-    """processes for the batch runs (1 = in this process)"""
+    """processes for the collection streams and the batch runs (1 = in this process)"""
     fig9_frames: int = 240
     """figure 9: frames of the run in which the ball is pushed from one side to the other"""
     fig9_push_frame: int = 75
@@ -198,6 +202,9 @@ def check_fields(args: Args) -> None:
         value = getattr(args, key)
         if value is not None and value < 1:
             raise ValueError(f"{key} must be >= 1, got {value}")
+    if args.collect_streams > args.collect_frames:
+        raise ValueError(f"collect_streams must be at most collect_frames={args.collect_frames} (a stream "
+                         f"needs a frame), got {args.collect_streams}")
     if not 0 <= args.seed <= MAX_SEED:
         raise ValueError(f"seed must be an integer from 0 to 2^31-1, got {args.seed}")
     if args.refine_rounds < 0:  # as refinement.refine checks it

@@ -166,7 +166,7 @@ def _build() -> "tuple[argparse.ArgumentParser, argparse.ArgumentParser]":
                    help="a setting, e.g. alpha=0.1, state_num=11,11, collect_goal=continue or "
                         "explore=representative (repeatable; on top of --quick)")
     r.add_argument("--workers", type=_positive, default=None, metavar="K",
-                   help="processes for the batch evaluation (default: 2)")
+                   help="processes for the collection streams and the batch evaluation (default: 2)")
     r.add_argument("--no-progress", action="store_true", help="no progress bars")
     _add_study(sub)
     return p, r

@@ -1,7 +1,8 @@
 """The paper's section-4 experiment on BallChase-v0, in named stages, top to bottom (cleanrl style).
 
 1. :func:`collect_data`: experience with random actions, each held until the next update
-   time (section 3.3, :class:`cvq.UpdateTiming`), explored as the env recommends
+   time (section 3.3, :class:`cvq.UpdateTiming`), in ``collect_streams`` seeded streams on
+   both cores (:func:`cvq.streams.collect_streams`), explored as the env recommends
    (:class:`cvq.envs.collection.BallChaseCollection`, its fields set by ``Args``; by default
    episodes restarted on ball lost / time limit only, the goal being a rewarding state the
    exploration passes through, with ``collect_goal="terminal"`` on goal too). Collection uses ``camera="analytic"`` by
@@ -32,6 +33,7 @@ calls them in this order; the notebook calls them one by one.
 """
 from __future__ import annotations
 
+import functools
 import json
 import sys
 import time
@@ -43,7 +45,8 @@ import numpy as np
 
 from cvq import _core, refinement
 from cvq.agent import Agent
-from cvq.data import Dataset, collect
+from cvq.data import Dataset
+from cvq.streams import collect_streams
 from cvq.timing import TimingSpec
 from cvq.envs import GOAL
 from cvq.envs.collection import BallChaseCollection
@@ -228,17 +231,21 @@ def _need(run: Run, *names: str) -> None:
 # the stages
 # ----------------------------------------------------------------------------------------
 def collect_data(run: Run) -> Dataset:
-    """Stage 1: random exploration held until each update time; writes ``dataset.npz``; sets
-    ``run.data`` and ``run.setup``."""
+    """Stage 1: random exploration held until each update time, in ``collect_streams`` seeded
+    streams on up to ``workers`` processes (:func:`cvq.streams.collect_streams`: the same data
+    set whatever ``workers`` is); writes ``dataset.npz``; sets ``run.data`` and ``run.setup``."""
     args = run.args
     env = collection_env(args)
     try:
         probe = make_agent(env, "cvq", args)
-        _log(f"[1/6] collecting {args.collect_frames} frames of random exploration "
-             f"({args.collect_camera} camera, goal {args.collect_goal}, {args.explore} actions) ...", run.quiet)
-        data = collect(env, args.collect_frames, seed=args.seed, state_grid=probe.state_grid,
-                       timing=probe.timing_spec, progress=args.progress, collection=collection_spec(args),
-                       action_grid=probe.action_grid, info_flags=TASK_FLAGS)
+        _log(f"[1/6] collecting {args.collect_frames} frames of random exploration in {args.collect_streams} "
+             f"stream(s) ({args.collect_camera} camera, goal {args.collect_goal}, {args.explore} actions) ...",
+             run.quiet)
+        data = collect_streams(functools.partial(collection_env, args),
+                               args.collect_frames, streams=args.collect_streams, workers=args.workers,
+                               seed=args.seed, state_grid=probe.state_grid, timing=probe.timing_spec,
+                               progress=args.progress, collection=collection_spec(args),
+                               action_grid=probe.action_grid, info_flags=TASK_FLAGS)
         frames = args.eval_frames if args.eval_frames is not None else env.spec.max_episode_steps
         run.setup = Setup(env.observation_space, env.action_space, goal_tolerance_of(env), int(frames),
                           widest_bearing(env, args.step_distance), fps_of(env))
