@@ -9,7 +9,7 @@ learner on any gymnasium task with Box observations and Box or Discrete actions;
 write and read learners, agents and data sets. Importing cvq registers the gymnasium
 environment ``cvq/BallChase-v0``.
 """
-from cvq._core import ArgumentError, ContinuousQ, Grid, QLearner, TabularQ, UpdateTiming, __version__
+from cvq._core import ArgumentError, ContinuousQ, Grid, Memory, QLearner, TabularQ, UpdateTiming, __version__
 from cvq.persist import load, save
 from cvq.timing import TimingSpec
 from cvq.collection import CollectionSpec
@@ -25,6 +25,7 @@ __all__ = [
     "CollectionSpec",
     "ContinuousQ",
     "Grid",
+    "Memory",
     "QLearner",
     "TabularQ",
     "TimingSpec",

@@ -41,7 +41,7 @@ __version__: str
 """The version of the cvq package the core was built from (``Cargo.toml``)."""
 
 __all__ = [
-    "__version__", "ArgumentError", "Grid", "QLearner", "ContinuousQ", "TabularQ", "UpdateTiming",
+    "__version__", "ArgumentError", "Grid", "QLearner", "ContinuousQ", "TabularQ", "UpdateTiming", "Memory",
     "Camera", "segment_ball", "segment_window", "ball_in_robot_frame", "ground_point", "planar_to_world",
 ]
 
@@ -894,6 +894,78 @@ _PanelTuple: TypeAlias = tuple[tuple[float, float], float, float, bool, bool]
 
 _Vec3: TypeAlias = Sequence[float] | NDArray[np.floating]
 _Vec2: TypeAlias = Sequence[float] | NDArray[np.floating]
+
+@final
+class Memory:
+    """The experiences of online learning, kept and replayed as the agent goes (Dyna-style
+    replay, the "memory-based" variant of the paper's future work).
+
+    A ring of at most ``capacity`` experiences (x, u, r, x', terminal) of a learner's
+    dimensions; once full, each new experience replaces the oldest. :meth:`learn` applies eq.
+    (9) (or eq. 1 for a :class:`TabularQ`) to a new experience, stores it, then learns
+    ``replays`` stored experiences drawn uniformly with replacement, all in the core. The draws
+    come from a SplitMix64 generator seeded by ``seed`` whose state is one integer
+    (:meth:`__getstate__`), so a saved memory resumes draw for draw.
+
+    Example::
+
+        >>> memory = cvq.Memory(learner, capacity=50_000, seed=0)
+        >>> td = memory.learn(learner, x, u, r, x_next, terminal=False, replays=10)
+
+    Args:
+        learner: the learner whose state and action dimensions the memory takes.
+        capacity: experiences kept at most, an int >= 1.
+        seed: the replay draws' seed, an int in [0, 2**64) (None: 0).
+
+    Raises:
+        ArgumentError: ``capacity`` below 1, or ``seed`` out of range.
+        TypeError: a ``capacity`` or ``seed`` that is not an int.
+    """
+
+    def __new__(cls, learner: QLearner, capacity: SupportsIndex, seed: SupportsIndex | None = None) -> Self: ...
+    def __len__(self) -> int: ...
+    @property
+    def capacity(self) -> int: ...
+    def learn(self, learner: QLearner, x: ArrayLike, u: ArrayLike, r: float, x_next: ArrayLike,
+              terminal: bool = False, replays: SupportsIndex = 0) -> float:
+        """Learns one experience (eq. 9), stores it, then replays ``replays`` stored experiences
+        drawn uniformly (the new one among them), one after the other.
+
+        Returns:
+            The TD error r + gamma maxQ(x') - Q(x, u) of the new experience, before its update.
+
+        Raises:
+            ArgumentError: an experience that does not fit the learner (``x``, ``u``, ``r``,
+                ``x_next`` named), a ``learner`` of other dimensions than the memory's, or a
+                negative ``replays``; nothing is learned or stored then.
+            TypeError: a non-numeric argument or a ``replays`` that is not an int.
+        """
+
+    def replay(self, learner: QLearner, count: SupportsIndex) -> NDArray[np.int64]:
+        """Learns ``count`` stored experiences drawn uniformly with replacement (eq. 9 each, in
+        the order drawn) and returns their indices into :meth:`arrays` (empty for an empty
+        memory, which learns nothing)."""
+
+    def arrays(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                              NDArray[np.float64], NDArray[np.bool_]]:
+        """The stored experiences ``(X, U, R, X_next, terminal)`` in ring order (once full, the
+        oldest is at the write position, not at 0)."""
+
+    def __getstate__(self) -> dict[str, object]:
+        """Everything the memory holds: ``n``, ``m``, ``capacity``, the ring's ``position``,
+        the generator's state ``rng`` and the arrays ``x``, ``u``, ``r``, ``x_next``,
+        ``terminal``; :meth:`from_state` reads it back."""
+
+    @staticmethod
+    def from_state(state: dict[str, object]) -> Memory:
+        """Rebuilds a memory from :meth:`__getstate__`'s dict; it replays exactly as the saved
+        one would.
+
+        Raises:
+            ValueError: a key missing or damaged, or arrays whose sizes do not agree (the
+                message names the key).
+        """
+
 
 @final
 class Camera:

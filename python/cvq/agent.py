@@ -40,6 +40,7 @@ from cvq import refinement
 from cvq.actions import ActionSet
 from cvq.data import np_random
 from cvq.errors import finite_number, finite_row
+from cvq.online import OnlineOptions
 from cvq.replay import anneal, fit_until_stable
 from cvq.sb3 import EXPLORATION_DEFAULTS, SB3Protocol
 from cvq.space_grids import Interpolation, action_set, observation_grid, spaces_of
@@ -91,6 +92,16 @@ class Agent(SB3Protocol):
         The state grid's contribution values: ``"multilinear"`` (eq. 2-3, the paper's: the 2^n
         vertices of the hyper cube holding x) or ``"simplex"`` (the n + 1 vertices of the Kuhn
         triangulation's simplex holding x, cheaper for many axes; see :class:`cvq.Grid`).
+    memory_size, replays
+        Online learning's memory (:mod:`cvq.online`): the last ``memory_size`` experiences are
+        kept in a :class:`cvq.Memory`, and each update of :meth:`observe` / :meth:`learn`
+        learns the new experience, stores it, then replays ``replays`` stored ones drawn
+        uniformly (Dyna-style), in the core. 0 and 0 (default): no memory, the paper's loop.
+        Saved with the agent, memory included.
+    initial_q
+        Every entry of the table starts at this value (default 0). An optimistic value, an
+        upper bound on Q (:func:`cvq.online.optimistic_q` from the reward's bound and gamma),
+        makes untried actions look best until tried: exploration that reaches sparse goals.
 
     Unbounded observations (e.g. CartPole-v1's velocities, axes 1 and 3): a grid needs a finite
     box, so pass bounds for every axis, e.g. ``observation_low=[-2.4, -3, -0.21, -3.5]`` and
@@ -109,7 +120,8 @@ class Agent(SB3Protocol):
                  gamma: float = 0.9, seed: Optional[int] = None, timing: Union[bool, TimingSpec] = True,
                  timeout: Optional[int] = None, hysteresis: Optional[float] = None,
                  same_vertex: Optional[bool] = None, *, observation_low=None, observation_high=None,
-                 action_low=None, action_high=None, interpolation: Interpolation = "multilinear"):
+                 action_low=None, action_high=None, interpolation: Interpolation = "multilinear",
+                 memory_size: int = 0, replays: int = 0, initial_q: Optional[float] = None):
         observation_space, action_space = spaces_of(observation_space, action_space)
         if method not in LEARNERS:
             raise ValueError(f"method must be one of {tuple(LEARNERS)}, got {method!r}")
@@ -121,7 +133,10 @@ class Agent(SB3Protocol):
         states = observation_grid(observation_space, observation_low, observation_high, state_num, interpolation)
         actions = action_set(action_space, action_low, action_high, action_num)
         learner = LEARNERS[method](states, actions.grid, alpha=alpha, gamma=gamma)
+        if initial_q is not None:
+            learner.q = np.full_like(learner.q, finite_number(initial_q, "initial_q"))
         self._setup(learner, method, seed, spec, actions.start)
+        self.online = OnlineOptions(learner, memory_size, replays, self._memory_seed())
         self.observation_space = observation_space
         self.action_space = action_space
 
@@ -140,6 +155,13 @@ class Agent(SB3Protocol):
         self.history: Dict[str, Any] = {}
         self.observation_space = None
         self.action_space = None
+        self.online = OnlineOptions(learner, 0, 0, 0)
+
+    def _memory_seed(self) -> int:
+        """The memory's seed: the agent's (mod 2**64), or a draw of its generator without one."""
+        if self.seed is not None:
+            return self.seed % 2 ** 64
+        return int(self.np_random.integers(2 ** 63))
 
     state_grid = property(lambda self: self.learner.state_grid, doc="The learner's state grid.")
     action_grid = property(lambda self: self.learner.action_grid, doc="The learner's action grid.")
@@ -156,6 +178,9 @@ class Agent(SB3Protocol):
     timeout = property(lambda self: self.timing_spec.timeout, doc="The time to update's timeout (frames).")
     hysteresis = property(lambda self: self.timing_spec.hysteresis, doc="The time to update's hysteresis.")
     same_vertex = property(lambda self: self.timing_spec.same_vertex, doc="The time to update's same_vertex.")
+    memory = property(lambda self: self.online.memory, doc="The online memory (a :class:`cvq.Memory`), or None.")
+    memory_size = property(lambda self: self.online.memory_size, doc="Experiences the memory keeps (0: none).")
+    replays = property(lambda self: self.online.replays, doc="Stored experiences replayed per update.")
 
     def __repr__(self) -> str:
         interpolation = "" if self.interpolation == "multilinear" else f", interpolation={self.interpolation!r}"
@@ -248,7 +273,7 @@ class Agent(SB3Protocol):
         action = self._actions.from_env(action, "action")
         reward = finite_number(reward, "reward")
         exp = self._segmenter.step(obs, action, reward, next_obs, terminated, truncated)
-        return None if exp is None else float(self.learner.update(*exp))  # eq. (9) / (1)
+        return None if exp is None else self.online.learn(self.learner, exp)  # eq. (9) / (1)
 
     def end_episode(self) -> None:
         """Drop the open interval without learning from it (e.g. after an external reset)."""
@@ -340,11 +365,12 @@ class Agent(SB3Protocol):
                     "action_space": saved_spaces.describe(self.action_space),
                     "num_timesteps": int(self.num_timesteps), "total_timesteps": int(self._total_timesteps),
                     "exploration_rate": float(self.exploration_rate),
-                    "exploration_schedule": dict(self.exploration_schedule)}
+                    "exploration_schedule": dict(self.exploration_schedule), **self.online.settings()}
         if self._actions.start:  # a Discrete(n, start) space: the env's actions are index + start
             settings["action_start"] = self._actions.start
         state: Dict[str, Any] = {"settings": persist.to_json(settings)}
         state.update({f"learner/{k}": v for k, v in self.learner.__getstate__().items()})
+        state.update(self.online.state())
         return state
 
     @classmethod
@@ -369,6 +395,7 @@ class Agent(SB3Protocol):
             self.exploration_rate = float(settings.get("exploration_rate", SB3Protocol.exploration_rate))
             self.exploration_schedule = {k: float(v) for k, v in
                                          settings.get("exploration_schedule", EXPLORATION_DEFAULTS).items()}
+            self.online = OnlineOptions.from_state(learner, settings, state)
         except (KeyError, TypeError, AttributeError) as e:
             raise ValueError(f"settings: damaged ({e!r})") from None
         self.history = settings.get("history", {})

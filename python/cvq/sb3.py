@@ -236,14 +236,14 @@ class _LearnRun:
                 agent.exploration_rate = schedule(agent.num_timesteps)
                 step = next(steps)
                 for _, exp, _ in step.closed:
-                    agent.learner.update(*exp)  # eq. (9) / (1)
+                    agent.online.learn(agent.learner, exp)  # eq. (9) / (1), and the memory's replay
                     self.updates += 1
                 n_acted = int(step.acted.sum())
                 done += n_acted
                 agent.num_timesteps += n_acted
                 if bar is not None:
                     bar.update(n_acted)
-                if not self.callback.step(self.locals_(step)):
+                if self.callback.active and not self.callback.step(self.locals_(step)):
                     break
         finally:
             if bar is not None:
@@ -320,6 +320,11 @@ class _LearnCallback:
         else:
             raise TypeError(f"learn: callback must be None, a callable (locals_, globals_) -> bool, or an "
                             f"SB3 BaseCallback; got {type(callback).__name__}")
+
+    @property
+    def active(self) -> bool:
+        """Whether there is a callback to call after each step (without, no locals are built)."""
+        return self.fn is not None or self.sb3 is not None
 
     def init(self, agent: Any) -> None:
         """Hand the agent to an SB3 callback (once its env and counters are set for the call)."""

@@ -63,7 +63,7 @@ impl PyLearner {
 
     /// The learner, waited for with the interpreter detached, so that a thread holding the
     /// lock can never wait on a thread waiting for it while attached.
-    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Box<dyn Learner>> {
+    pub(super) fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Box<dyn Learner>> {
         // No core code panics while holding the lock, so a poisoned lock still holds a whole table.
         self.inner
             .lock_py_attached(py)

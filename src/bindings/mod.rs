@@ -21,6 +21,7 @@ macro_rules! pydoc {
 mod camera;
 mod grid;
 mod learner;
+mod memory;
 mod refine;
 mod timing;
 
@@ -244,6 +245,7 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ArgumentError", m.py().get_type::<ArgumentError>())?;
     grid::register(m)?;
     learner::register(m)?;
+    memory::register(m)?;
     timing::register(m)?;
     camera::register(m)?;
     refine::register(m)?;

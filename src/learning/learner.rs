@@ -229,13 +229,18 @@ pub trait Learner: Send + Sync {
         self.update(&t)
     }
 
-    /// Learns one transition after checking it.
-    fn update(&mut self, t: &Transition) -> Result<f64> {
+    /// Checks one transition against the grids (each argument named in the error).
+    fn check_transition(&self, t: &Transition) -> Result<()> {
         let (sg, ag) = (self.table().state_grid(), self.table().action_grid());
         sg.check_point("x", t.x)?;
         ag.check_point("u", t.u)?;
         check_finite("r", &[t.r])?;
-        sg.check_point("x_next", t.x_next)?;
+        sg.check_point("x_next", t.x_next)
+    }
+
+    /// Learns one transition after checking it.
+    fn update(&mut self, t: &Transition) -> Result<f64> {
+        self.check_transition(t)?;
         let mut s = self.scratch();
         Ok(self.update_with(&mut s, t))
     }

@@ -11,6 +11,7 @@
 //! * `continuous`: the proposed learner (section 3.2, eq. 5-9).
 //! * `tabular`: standard Q-learning on the nearest representative states (eq. 1).
 //! * `replay`: replay of a fixed data set until the greedy policy is stable.
+//! * `memory`: the experiences of online learning, stored and replayed as the agent goes.
 //! * `timing`: the time to update (section 3.3).
 //! * `refine`: refinement of the state grid where the optimal action is discontinuous (the
 //!   authors' follow-up): the measure, the data's support, the rule, and transfer of a table.
@@ -20,6 +21,7 @@
 pub mod continuous;
 pub mod grid;
 pub mod learner;
+pub mod memory;
 pub mod refine;
 pub mod replay;
 pub mod simplex;

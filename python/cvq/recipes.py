@@ -1,0 +1,140 @@
+"""Recipes: how to set up :class:`cvq.Agent` for online learning on a task family, in a few lines.
+
+A recipe fixes what a user would otherwise tune (grid, gamma, memory, exploration) and
+derives the rest from the task by rules that need no tuning:
+
+* the **update interval** (:func:`interval_for`): the time to update's ``timeout`` is the
+  median number of frames the dominant representative state of the grid stays the same under
+  random actions (the task's time scale measured in the grid's cells); when that is one frame
+  (the observation crosses a cell every frame) the agent updates on every frame
+  (``timing=False``);
+* **optimism** (:func:`cvq.online.optimistic_q`): the table starts at the upper bound of Q from
+  the reward's bound per frame (given, or the env's finite ``reward_range``) and gamma;
+* **observations**: (cos, sin) pairs become angles (:class:`cvq.wrappers.AnglesFromCosSin`),
+  and unbounded axes take bounds from the task (docs/classic.md).
+
+Example::
+
+    env = cvq.wrappers.AnglesFromCosSin(gym.make("Acrobot-v1"))
+    agent = cvq.recipes.agent(env, "goal", reward_max=0.0, seed=0)
+    agent.learn(env, 100_000, **cvq.recipes.RECIPES["goal"].schedule())
+
+The families and their settings are documented in docs/agent.md ("Recipes"); they were chosen
+on seeds 100 and up only.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Dict, Optional
+
+import numpy as np
+
+from cvq.agent import Agent
+from cvq.errors import argument_error
+from cvq.online import optimistic_q, reward_bound
+from cvq.space_grids import observation_grid, spaces_of
+
+__all__ = ["Recipe", "RECIPES", "agent", "interval_for", "dwell_frames"]
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """The settings of one task family (see :data:`RECIPES`)."""
+
+    family: str
+    state_num: int
+    action_num: int
+    alpha: float
+    gamma: float
+    memory_size: int
+    replays: int
+    optimistic: bool
+    exploration_initial_eps: float
+    exploration_final_eps: float
+    exploration_fraction: float
+
+    def schedule(self) -> Dict[str, float]:
+        """The keyword arguments of :meth:`cvq.Agent.learn`'s exploration schedule."""
+        return {"exploration_initial_eps": self.exploration_initial_eps,
+                "exploration_final_eps": self.exploration_final_eps,
+                "exploration_fraction": self.exploration_fraction}
+
+    def as_dict(self) -> Dict[str, Any]:
+        return asdict(self)
+
+
+#: ``"goal"``: reach a goal that ends the episode, paying a cost per frame until then (sparse:
+#: random actions rarely get there; MountainCar, Acrobot, MountainCarContinuous).
+#: ``"balance"``: keep the system near an unstable point, rewarded per frame for staying
+#: (dense; CartPole, Pendulum).
+RECIPES: Dict[str, Recipe] = {
+    "goal": Recipe("goal", state_num=9, action_num=5, alpha=0.2, gamma=0.99, memory_size=100_000,
+                   replays=10, optimistic=True, exploration_initial_eps=0.1,
+                   exploration_final_eps=0.0, exploration_fraction=0.5),
+    "balance": Recipe("balance", state_num=9, action_num=5, alpha=0.2, gamma=0.99, memory_size=100_000,
+                      replays=10, optimistic=False, exploration_initial_eps=1.0,
+                      exploration_final_eps=0.0, exploration_fraction=0.5),
+}
+
+
+def dwell_frames(env: Any, state_grid: Any, frames: int = 2000, seed: int = 0) -> float:
+    """The median number of frames the dominant representative state (:meth:`cvq.Grid.nearest`)
+    stays the same while ``env`` is driven by uniformly random actions (seeded), over
+    ``frames`` frames; a stay cut by an episode's end counts as it stands."""
+    env.action_space.seed(seed)
+    obs, _ = env.reset(seed=seed)
+    stays, current, length = [], state_grid.nearest(np.asarray(obs, dtype=np.float64)), 0
+    for _ in range(frames):
+        obs, _, term, trunc, _ = env.step(env.action_space.sample())
+        v = state_grid.nearest(np.asarray(obs, dtype=np.float64))
+        length += 1
+        if v != current or term or trunc:
+            stays.append(length)
+            length = 0
+        current = v
+        if term or trunc:
+            obs, _ = env.reset()
+            current = state_grid.nearest(np.asarray(obs, dtype=np.float64))
+    if length:
+        stays.append(length)
+    return float(np.median(stays))
+
+
+def interval_for(env: Any, state_grid: Any, frames: int = 2000, seed: int = 0) -> Dict[str, Any]:
+    """The time to update from the task's time scale: ``{"timing": False}`` when the dominant
+    representative state changes every frame under random actions, else ``{"timing": True,
+    "timeout": round(median dwell)}`` (:func:`dwell_frames`; hysteresis stays the default)."""
+    dwell = dwell_frames(env, state_grid, frames, seed)
+    timeout = max(1, int(round(dwell)))
+    return {"timing": False} if timeout <= 1 else {"timing": True, "timeout": timeout}
+
+
+def agent(env: Any, family: str, *, seed: Optional[int] = None, reward_max: Optional[float] = None,
+          observation_low: Any = None, observation_high: Any = None, **overrides: Any) -> Agent:
+    """A :class:`cvq.Agent` on ``env`` with the recipe of ``family`` (a key of :data:`RECIPES`):
+    its grid, alpha, gamma and memory, the update interval of :func:`interval_for` (measured on
+    ``env`` with ``seed``), and for an optimistic family ``initial_q`` from ``reward_max`` (or
+    the env's finite ``reward_range``). ``overrides`` go to :class:`cvq.Agent` unchanged.
+
+    Raises:
+        ArgumentError: an unknown ``family``, or an optimistic family without a reward bound.
+    """
+    if family not in RECIPES:
+        raise argument_error("family", f"must be one of {sorted(RECIPES)}, got {family!r}")
+    r = RECIPES[family]
+    obs_space, act_space = spaces_of(env, None)
+    probe = observation_grid(obs_space, observation_low, observation_high, r.state_num, "multilinear")
+    kw: Dict[str, Any] = dict(state_num=r.state_num, alpha=r.alpha, gamma=r.gamma, seed=seed,
+                              memory_size=r.memory_size, replays=r.replays,
+                              observation_low=observation_low, observation_high=observation_high)
+    kw.update(interval_for(env, probe, seed=0 if seed is None else seed))
+    if hasattr(act_space, "high"):
+        kw["action_num"] = r.action_num
+    if r.optimistic:
+        bound = reward_max if reward_max is not None else reward_bound(env)
+        if bound is None:
+            raise argument_error("reward_max", f"the {family!r} recipe starts optimistic: give the reward's "
+                                               "upper bound per frame (the env declares no finite reward_range)")
+        kw["initial_q"] = optimistic_q(bound, r.gamma, kw.get("timeout", 1))
+    kw.update(overrides)
+    return Agent(obs_space, act_space, **kw)
