@@ -73,9 +73,8 @@ class CpuTimedEnv(gym.Wrapper):
 
 
 def make_env(task: Task) -> gym.Env:
-    """The task's env as the recipe sees it (Acrobot's angles)."""
-    env = task.make()
-    return AnglesFromCosSin(env) if task.env_id == "Acrobot-v1" else env
+    """The task's env as the recipe sees it (``cvq.recipes.observation_env``: Acrobot's angles)."""
+    return recipes.observation_env(task.make())
 
 
 def chunk_schedule(schedule: Dict[str, float], start: int, end: int, total: int) -> Dict[str, float]:
@@ -126,7 +125,7 @@ def run_cell(task: Task, seed: int, checkpoints: Sequence[int] = CHECKPOINTS,
     reached = [f for f, r in curve if r >= task.threshold]
     settings = {**recipe.as_dict(), **sched, **overrides, "reward_max": reward_max, "timing": agent.timing,
                 "timeout": agent.timeout, "hysteresis": agent.hysteresis, "initial_q": float(agent.q.max()) if
-                recipe.optimistic else None, "observation": "AnglesFromCosSin" if task.env_id == "Acrobot-v1" else "raw"}
+                recipe.optimistic else None, "observation": type(env.env).__name__ if isinstance(env.env, AnglesFromCosSin) else "raw"}
     return {"experience_s": env.wall_s, "learning_s": wall - env.wall_s, "learning_cpu_s": cpu - env.cpu_s,
             "experience_cpu_s": env.cpu_s, "eval_s": eval_s, "frames_learned": done, "metrics": returns,
             "curve": curve, "frames_to_threshold": reached[0] if reached else None,

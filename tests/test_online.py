@@ -169,10 +169,10 @@ def test_interval_rule_follows_the_task_time_scale():
     d_fine, d_coarse = recipes.dwell_frames(env, fine, 1500, 100), recipes.dwell_frames(env, coarse, 1500, 100)
     assert 1 < d_fine < d_coarse  # bigger cells, longer stays
     rule = recipes.interval_for(env, fine, 1500, 100)
-    assert rule == {"timing": True, "timeout": int(round(d_fine))}
-    pend = gym.make("Pendulum-v1")
+    assert rule == {"timing": True, "timeout": int(round(d_fine)) + 2}
+    pend = gym.make("Pendulum-v1")  # fast: a cell every frame or two
     assert recipes.interval_for(pend, cvq.Grid(pend.observation_space.low, pend.observation_space.high,
-                                               [9, 9, 9]), 500, 100) == {"timing": False}
+                                               [9, 9, 9]), 500, 100)["timeout"] == 3
 
 
 def test_recipe_agent_applies_the_family():
@@ -214,3 +214,20 @@ def test_angles_from_cos_sin_explicit_pairs_and_bad_input():
         AnglesFromCosSin(gym.make("Acrobot-v1"), pairs=[(0, 1), (1, 2)])
     with pytest.raises(TypeError, match="^env"):
         AnglesFromCosSin(gym.make("FrozenLake-v1"))
+
+
+def test_visited_bounds_fill_only_the_unbounded_axes():
+    env = gym.make("CartPole-v1")
+    low, high = recipes.visited_bounds(env, frames=400, seed=100)
+    box = env.observation_space
+    assert low[0] == box.low[0] and high[2] == box.high[2]  # finite bounds kept
+    assert np.isfinite(low).all() and np.isfinite(high).all() and (low < high).all()
+    assert high[1] < 10 and low[3] > -10  # the velocities random actions reach
+
+
+def test_observation_env_turns_pairs_into_angles_only_for_large_grids():
+    assert isinstance(recipes.observation_env(gym.make("Acrobot-v1")), AnglesFromCosSin)  # 9^6
+    pend = gym.make("Pendulum-v1")  # 9^3: the pairs stay
+    assert recipes.observation_env(pend) is pend
+    cart = gym.make("CartPole-v1")  # no pairs
+    assert recipes.observation_env(cart, state_num=50) is cart

@@ -5,22 +5,25 @@ derives the rest from the task by rules that need no tuning:
 
 * the **update interval** (:func:`interval_for`): the time to update's ``timeout`` is the
   median number of frames the dominant representative state of the grid stays the same under
-  random actions (the task's time scale measured in the grid's cells); when that is one frame
-  (the observation crosses a cell every frame) the agent updates on every frame
-  (``timing=False``);
+  random actions (the task's time scale measured in the grid's cells), plus 2: a stay two
+  frames longer than the typical one is "the situation doesn't change for a specific period"
+  of section 3.3 (3 frames where the state crosses a cell every frame);
 * **optimism** (:func:`cvq.online.optimistic_q`): the table starts at the upper bound of Q from
   the reward's bound per frame (given, or the env's finite ``reward_range``) and gamma;
-* **observations**: (cos, sin) pairs become angles (:class:`cvq.wrappers.AnglesFromCosSin`),
-  and unbounded axes take bounds from the task (docs/classic.md).
+* **observations** (:func:`observation_env`): (cos, sin) pairs become angles
+  (:class:`cvq.wrappers.AnglesFromCosSin`) when the raw grid would pass :data:`MAX_VERTICES`
+  (Acrobot-v1: 9^6; Pendulum-v1's 9^3 keeps its pairs, which resolve the top better than 9
+  angles do), and unbounded axes take bounds from the task's physics (docs/classic.md) or,
+  without, from what random actions visit (:func:`visited_bounds`).
 
 Example::
 
-    env = cvq.wrappers.AnglesFromCosSin(gym.make("Acrobot-v1"))
+    env = cvq.recipes.observation_env(gym.make("Acrobot-v1"))    # its angles: 4 axes, not 6
     agent = cvq.recipes.agent(env, "goal", reward_max=0.0, seed=0)
     agent.learn(env, 100_000, **cvq.recipes.RECIPES["goal"].schedule())
 
 The families and their settings are documented in docs/agent.md ("Recipes"); they were chosen
-on seeds 100 and up only.
+on seed 100 only (seeds 0-2 ran after they were frozen: docs/classic.md).
 """
 from __future__ import annotations
 
@@ -33,8 +36,10 @@ from cvq.agent import Agent
 from cvq.errors import argument_error
 from cvq.online import optimistic_q, reward_bound
 from cvq.space_grids import observation_grid, spaces_of
+from cvq.wrappers import AnglesFromCosSin, cos_sin_pairs
 
-__all__ = ["Recipe", "RECIPES", "agent", "interval_for", "dwell_frames"]
+__all__ = ["Recipe", "RECIPES", "agent", "interval_for", "dwell_frames", "visited_bounds", "observation_env",
+           "MAX_VERTICES"]
 
 
 @dataclass(frozen=True)
@@ -77,7 +82,21 @@ RECIPES: Dict[str, Recipe] = {
 }
 
 
-def dwell_frames(env: Any, state_grid: Any, frames: int = 2000, seed: int = 0) -> float:
+#: the most vertices a grid of the raw observation may have before (cos, sin) pairs become angles
+MAX_VERTICES = 10_000
+
+
+def observation_env(env: Any, state_num: int = 9) -> Any:
+    """``env`` with its (cos, sin) pairs as angles (:class:`cvq.wrappers.AnglesFromCosSin`) when
+    a grid of ``state_num`` points per raw axis would have more than :data:`MAX_VERTICES`
+    vertices and the space has such pairs; else ``env`` itself."""
+    space = env.observation_space
+    if cos_sin_pairs(space) and state_num ** int(np.prod(space.shape)) > MAX_VERTICES:
+        return AnglesFromCosSin(env)
+    return env
+
+
+def dwell_frames(env: Any, state_grid: Any, frames: int = 5000, seed: int = 0) -> float:
     """The median number of frames the dominant representative state (:meth:`cvq.Grid.nearest`)
     stays the same while ``env`` is driven by uniformly random actions (seeded), over
     ``frames`` frames; a stay cut by an episode's end counts as it stands."""
@@ -100,13 +119,33 @@ def dwell_frames(env: Any, state_grid: Any, frames: int = 2000, seed: int = 0) -
     return float(np.median(stays))
 
 
-def interval_for(env: Any, state_grid: Any, frames: int = 2000, seed: int = 0) -> Dict[str, Any]:
-    """The time to update from the task's time scale: ``{"timing": False}`` when the dominant
-    representative state changes every frame under random actions, else ``{"timing": True,
-    "timeout": round(median dwell)}`` (:func:`dwell_frames`; hysteresis stays the default)."""
-    dwell = dwell_frames(env, state_grid, frames, seed)
-    timeout = max(1, int(round(dwell)))
-    return {"timing": False} if timeout <= 1 else {"timing": True, "timeout": timeout}
+def visited_bounds(env: Any, frames: int = 5000, seed: int = 0):
+    """Grid bounds for a Box with unbounded axes, when the task's physics gives none: each
+    finite bound as it is, each infinite one the least / greatest value the axis takes while
+    ``env`` is driven by uniformly random actions (seeded) for ``frames`` frames. Returns
+    ``(low, high)`` float64 arrays. (CartPole-v1's bounds come from its physics instead:
+    docs/classic.md.)"""
+    env.action_space.seed(seed)
+    obs, _ = env.reset(seed=seed)
+    seen = [np.asarray(obs, dtype=np.float64)]
+    for _ in range(frames):
+        obs, _, term, trunc, _ = env.step(env.action_space.sample())
+        seen.append(np.asarray(obs, dtype=np.float64))
+        if term or trunc:
+            obs, _ = env.reset()
+            seen.append(np.asarray(obs, dtype=np.float64))
+    visited = np.array(seen)
+    low = np.asarray(env.observation_space.low, dtype=np.float64).reshape(-1).copy()
+    high = np.asarray(env.observation_space.high, dtype=np.float64).reshape(-1).copy()
+    low[~np.isfinite(low)] = visited.min(axis=0)[~np.isfinite(low)]
+    high[~np.isfinite(high)] = visited.max(axis=0)[~np.isfinite(high)]
+    return low, high
+
+
+def interval_for(env: Any, state_grid: Any, frames: int = 5000, seed: int = 0) -> Dict[str, Any]:
+    """The time to update from the task's time scale: ``{"timing": True, "timeout":
+    median stay + 2}`` (:func:`dwell_frames`, rounded; hysteresis stays the default)."""
+    return {"timing": True, "timeout": int(round(dwell_frames(env, state_grid, frames, seed))) + 2}
 
 
 def agent(env: Any, family: str, *, seed: Optional[int] = None, reward_max: Optional[float] = None,
