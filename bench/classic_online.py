@@ -36,7 +36,7 @@ from cvq import recipes
 from cvq.wrappers import AnglesFromCosSin
 
 from _common import eval_episodes, write_result
-from classic import TASKS, Task, cartpole_bounds
+from classic import TASKS, Task
 
 CHECKPOINTS = (5_000, 10_000, 25_000, 50_000, 75_000, 100_000)
 METHOD = "cvq_recipe"
@@ -48,6 +48,15 @@ FAMILY = {
     "MountainCar-v0": ("goal", -1.0),
     "Acrobot-v1": ("goal", 0.0),
     "MountainCarContinuous-v0": ("goal", 100.0),
+    "InvertedPendulum-v5": ("balance", 1.0),
+}
+#: the task outside the suite, named before any run of it: the recipe unchanged (the balance
+#: family: +1 per frame while the pole stands), its unbounded axes bounded by what random
+#: actions visit (``cvq.recipes.visited_bounds``, seed 0), solved at gymnasium's
+#: reward_threshold 950; needs ``pip install mujoco imageio`` (not in CI)
+OUTSIDE: Dict[str, Task] = {
+    "InvertedPendulum-v5": Task("InvertedPendulum-v5", "invertedpendulum", 950.0,
+                                lambda env: recipes.visited_bounds(env, seed=0)),
 }
 
 
@@ -103,7 +112,7 @@ def run_cell(task: Task, seed: int, checkpoints: Sequence[int] = CHECKPOINTS,
     recipe = recipes.RECIPES[family]
     sched = {**recipe.schedule(), **{k: float(overrides.pop(k)) for k in list(overrides) if k in recipe.schedule()}}
     env = CpuTimedEnv(make_env(task))
-    bounds = cartpole_bounds(env) if task.env_id == "CartPole-v1" else (None, None)
+    bounds = task.bounds(env) if task.bounds is not None else (None, None)
     agent = recipes.agent(env, family, seed=seed, reward_max=reward_max, observation_low=bounds[0],
                           observation_high=bounds[1], **overrides)
     env.wall_s = env.cpu_s = 0.0  # the interval's measurement is set-up, not learning
@@ -149,7 +158,7 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     method = METHOD + (f"_{a.tag}" if a.tag else "")
     for seed in [int(s) for s in a.seeds.split(",")]:
         for task_id in a.tasks.split(","):
-            task = TASKS[task_id]
+            task = {**TASKS, **OUTSIDE}[task_id]
             path = a.out / "runs" / f"{task.slug}__{method}__seed{seed}__{checkpoints[-1]}.json"
             if path.exists() and not a.no_resume:
                 continue
