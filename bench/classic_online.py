@@ -142,6 +142,32 @@ def run_cell(task: Task, seed: int, checkpoints: Sequence[int] = CHECKPOINTS,
             "settings": settings}
 
 
+def report(out: Path, method: str = METHOD) -> str:
+    """The cells of ``method`` under ``<out>/runs/`` as a markdown table: per task the mean
+    curve over seeds, each seed's frames to threshold, the seeds that reached it and the
+    learning CPU time."""
+    import numpy as np
+
+    rows = ["| task (threshold) | seeds | " + " | ".join(f"{c // 1000}k" for c in CHECKPOINTS)
+            + " | frames to threshold per seed | reached | learning CPU s |",
+            "|---|---|" + "---|" * len(CHECKPOINTS) + "---|---|---|"]
+    tasks = {**TASKS, **OUTSIDE}
+    for task_id, task in tasks.items():
+        recs = [json.loads(p.read_text()) for p in sorted((out / "runs").glob(f"{task.slug}__{method}__seed*.json"))]
+        if not recs:
+            continue
+        curves = np.array([[r for _, r in rec["curve"]] for rec in recs])
+        hits = [rec["frames_to_threshold"] for rec in recs]
+        cpu = np.array([rec["learning_cpu_s"] for rec in recs])
+        cells = [f"{m:.1f} ± {s:.1f}" if len(recs) > 1 else f"{m:.1f}"
+                 for m, s in zip(curves.mean(axis=0), curves.std(axis=0))]
+        seeds = ",".join(str(rec["seed"]) for rec in recs)
+        per_seed = ", ".join("-" if h is None else f"{h // 1000}k" for h in hits)
+        rows.append(f"| {task_id} ({task.threshold:g}) | {seeds} | " + " | ".join(cells)
+                    + f" | {per_seed} | {sum(h is not None for h in hits)}/{len(recs)} | {cpu.mean():.1f} |")
+    return "\n".join(rows)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("runs/classic"))
@@ -152,7 +178,11 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
                     help="override a recipe setting (tuning only; a JSON value)")
     ap.add_argument("--tag", default="", help="suffix of the method name in the records (tuning)")
     ap.add_argument("--no-resume", action="store_true")
+    ap.add_argument("--report", action="store_true", help="only print the table of the cells found")
     a = ap.parse_args(argv)
+    if a.report:
+        print(report(a.out, METHOD + (f"_{a.tag}" if a.tag else "")))
+        return
     overrides = {k: json.loads(v) for k, v in (s.split("=", 1) for s in a.set)}
     checkpoints = [int(c) for c in a.checkpoints.split(",")]
     method = METHOD + (f"_{a.tag}" if a.tag else "")
