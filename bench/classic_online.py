@@ -35,7 +35,7 @@ import cvq
 from cvq import recipes
 from cvq.wrappers import AnglesFromCosSin
 
-from _common import eval_episodes, write_result
+from _common import eval_episodes, load_results, write_bench_json, write_result
 from classic import TASKS, Task
 
 CHECKPOINTS = (5_000, 10_000, 25_000, 50_000, 75_000, 100_000)
@@ -179,9 +179,15 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     ap.add_argument("--tag", default="", help="suffix of the method name in the records (tuning)")
     ap.add_argument("--no-resume", action="store_true")
     ap.add_argument("--report", action="store_true", help="only print the table of the cells found")
+    ap.add_argument("--json", type=Path, default=None, metavar="PATH",
+                    help="with --report: also write the cells' records and their provenance to PATH")
     a = ap.parse_args(argv)
     if a.report:
-        print(report(a.out, METHOD + (f"_{a.tag}" if a.tag else "")))
+        method = METHOD + (f"_{a.tag}" if a.tag else "")
+        print(report(a.out, method))
+        if a.json is not None:
+            records = [r for r in load_results(a.out / "runs") if r.get("method") == method]
+            print(f"wrote {write_bench_json(a.json, 'bench/classic_online.py', records)}")
         return
     overrides = {k: json.loads(v) for k, v in (s.split("=", 1) for s in a.set)}
     checkpoints = [int(c) for c in a.checkpoints.split(",")]
