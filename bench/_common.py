@@ -3,6 +3,8 @@
 * :class:`Clock` and :class:`TimedEnv`: the time spent inside an env's ``step``/``reset``, one
   wrapper for every method, so "experience" and "learning" wall time split the same way.
 * :func:`eval_episodes`: greedy episodes on fixed seeds through SB3's ``predict`` protocol.
+* :data:`CURVE_FRAMES` and :class:`Curve`: the learning-curve protocol of the online methods
+  (the bench's evaluation at fixed frames, the learning CPU time without the env's).
 * :func:`write_result`: one JSON record per evaluated cell, written atomically, with the
   machine's load and the versions of the libraries involved.
 * :func:`cell` and :func:`load_results`: the report's number formatting and its input.
@@ -31,15 +33,19 @@ from cvq.persist import write_atomic
 
 #: the evaluation episodes of every gymnasium task: 20 greedy episodes on these reset seeds
 EVAL_EPISODE_SEEDS = tuple(range(10_000, 10_020))
+#: the learning curve's checkpoints (frames): every online method is evaluated there (at most its budget)
+CURVE_FRAMES = (5_000, 10_000, 25_000, 50_000, 75_000, 100_000)
 #: libraries whose version a record keeps when they are importable
 OPTIONAL_LIBRARIES = ("stable_baselines3", "torch", "d3rlpy", "mushroom_rl")
 
 
 class Clock:
-    """Seconds spent inside env.step/env.reset (shared by all the envs of one run)."""
+    """Seconds spent inside env.step/env.reset (shared by all the envs of one run): wall time
+    (``env_s``) and this process's CPU time (``env_cpu_s``)."""
 
     def __init__(self) -> None:
         self.env_s = 0.0
+        self.env_cpu_s = 0.0
         self.frames = 0
 
 
@@ -51,17 +57,62 @@ class TimedEnv(gym.Wrapper):
         self.clock = clock
 
     def step(self, action):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         out = self.env.step(action)
         self.clock.env_s += time.perf_counter() - t
+        self.clock.env_cpu_s += time.process_time() - c
         self.clock.frames += 1
         return out
 
     def reset(self, **kw):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         out = self.env.reset(**kw)
         self.clock.env_s += time.perf_counter() - t
+        self.clock.env_cpu_s += time.process_time() - c
         return out
+
+
+class Curve:
+    """The learning curve of one online run: at each checkpoint, ``evaluate()`` (whose wall and
+    CPU time are kept out of the learning time) gives the metrics; ``points`` is
+    ``[[frames, mean_return], ...]`` and ``cpu`` the learning CPU time at each checkpoint
+    (the process's CPU time since the start, without the env's (``clock.env_cpu_s``) nor the
+    evaluations')."""
+
+    def __init__(self, clock: Clock, checkpoints: Sequence[int]) -> None:
+        self.clock, self.todo = clock, sorted(checkpoints)
+        self.points: List[List[float]] = []
+        self.cpu: List[List[float]] = []
+        self.metrics: Dict[int, Dict[str, Any]] = {}
+        self.eval_s = self.eval_cpu_s = 0.0
+        self.t0, self.c0 = time.perf_counter(), time.process_time()
+
+    def due(self, frames: int) -> bool:
+        return bool(self.todo) and frames >= self.todo[0]
+
+    def learning_s(self) -> float:
+        return time.perf_counter() - self.t0 - self.eval_s - self.clock.env_s
+
+    def learning_cpu_s(self) -> float:
+        return time.process_time() - self.c0 - self.eval_cpu_s - self.clock.env_cpu_s
+
+    def record(self, frames: int, evaluate: Callable[[], Dict[str, Any]]) -> Dict[str, Any]:
+        """Evaluate at the checkpoint ``frames`` (the next one due) and note the point."""
+        self.todo.pop(0)
+        cpu = self.learning_cpu_s()
+        t, c = time.perf_counter(), time.process_time()
+        m = evaluate()
+        self.eval_s += time.perf_counter() - t
+        self.eval_cpu_s += time.process_time() - c
+        self.points.append([int(frames), float(m["mean_return"])])
+        self.cpu.append([int(frames), float(cpu)])
+        self.metrics[int(frames)] = m
+        return m
+
+    def upto(self, frames: int) -> Dict[str, Any]:
+        """The curve's fields of a record at ``frames``: the points up to it."""
+        return {"curve": [p for p in self.points if p[0] <= frames],
+                "curve_learning_cpu_s": [p for p in self.cpu if p[0] <= frames]}
 
 
 def eval_episodes(env: Union[str, Callable[[], gym.Env]], predictor,

@@ -433,6 +433,9 @@ METHODS: Dict[str, Method] = {m.name: m for m in (
     Method("cql", _peer("run_d3rlpy"), "d3rlpy (Discrete)CQLConfig defaults; the cvq data set's frames"),
     Method("dqn", _peer("run_sb3"), "SB3 2.9 DQN defaults", on="discrete"),
     Method("sac", _peer("run_sb3"), "SB3 2.9 SAC defaults", on="box"),
+    Method("dqn_zoo", _peer("run_sb3"), "SB3 DQN, rl-baselines3-zoo's tuned settings (classic_peers.ZOO)",
+           on="discrete"),
+    Method("sac_zoo", _peer("run_sb3"), "SB3 SAC, rl-baselines3-zoo's tuned settings (classic_peers.ZOO)", on="box"),
 )}
 
 Cell = Tuple[str, str, int, int]  # task, method, seed, frames
@@ -461,6 +464,20 @@ PLANS: Dict[str, List[Tuple[Tuple[str, ...], Tuple[str, ...], Tuple[int, ...], T
         (("tiles",), _ALL, (100_000,), SEEDS),
         (("iql", "cql"), _BOX, (100_000,), (1, 2)),
         (("sac",), _BOX, (25_000,), (1, 2)),
+    ],
+    # the peers with learning curves, cheapest first (tiles: 2 ms a frame on the 2-D tasks, 10 on
+    # CartPole's 10^5 features), one seed of each before more seeds (docs/classic.md)
+    "peers": [
+        (("tiles",), ("MountainCar-v0", "MountainCarContinuous-v0", "Pendulum-v1"), (100_000,), (0,)),
+        (("tiles",), ("CartPole-v1", "Acrobot-v1"), (25_000,), (0,)),
+        (("dqn_zoo",), _DISCRETE, (100_000,), (0,)),
+        (("sac_zoo",), ("Pendulum-v1",), (25_000,), (0,)),
+        (("tiles",), ("CartPole-v1", "Acrobot-v1"), (100_000,), (0,)),   # also writes the 25k cell
+        (("tiles",), _ALL, (100_000,), (1, 2)),
+        (("dqn",), _DISCRETE, (100_000,), (0,)),
+        (("iql",), _BOX, (100_000,), (0,)),
+        (("sac_zoo",), ("MountainCarContinuous-v0",), (50_000,), (0,)),
+        (("dqn_zoo", "dqn"), _DISCRETE, (100_000,), (1, 2)),
     ],
     "full": [(tuple(METHODS), _ALL, BUDGETS, SEEDS)],
 }
@@ -525,6 +542,8 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     ap.add_argument("--budgets", default="", help="replace every tier's frame budgets (e.g. 2000 for a smoke run)")
     ap.add_argument("--no-resume", action="store_true", help="redo cells whose JSON exists")
     ap.add_argument("--report", action="store_true", help="only rebuild the table from the JSON files")
+    ap.add_argument("--figure", type=Path, default=None, metavar="PATH",
+                    help="also write the learning curves' figure here (e.g. docs/classic_curves.png)")
     ap.add_argument("--json", type=Path, default=None, metavar="PATH",
                     help="also write every cell's record and its provenance to PATH (the input of "
                          "python -m cvq.paper.results)")
@@ -551,7 +570,7 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
         run_cells(a.out, cells, resume=not a.no_resume)
     from classic_report import report
 
-    print(report(a.out, a.plan))
+    print(report(a.out, a.plan, a.figure))
     if a.json is not None:
         print(f"wrote {write_bench_json(a.json, 'bench/classic.py', load_results(a.out / 'runs'))}")
 

@@ -1,5 +1,6 @@
-"""The report of ``bench/classic.py``: the table, cvq's targets and the cells not yet run,
-from the JSON files alone (``python bench/classic.py --report``)."""
+"""The report of ``bench/classic.py``: the table, cvq's targets, the learning curves (return
+against frames, :mod:`cvq.paper.curves`; the figure ``classic_curves.png``) and the cells not yet
+run, from the JSON files alone (``python bench/classic.py --report``)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,7 +8,9 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from _common import cell, load_results
+from cvq.paper.curves import curve_table, plot_curves
+
+from _common import CURVE_FRAMES, cell, load_results
 from classic import _CVQ_REPORTED, METHODS, SEEDS, TASKS, Cell, plan_cells, skip_reason
 
 
@@ -71,7 +74,19 @@ def format_missing(results: List[Dict[str, Any]], plan: str) -> str:
     return "\n".join(lines)
 
 
-def report(out: Path, plan: str = "default") -> str:
+def format_cpu(results: List[Dict[str, Any]]) -> str:
+    """Learning CPU time (s, without the env's) of the online runs at each budget, mean over seeds."""
+    by: Dict[Tuple[str, str, int], List[float]] = {}
+    for r in results:
+        if r.get("learning_cpu_s") is not None and r.get("curve"):
+            by.setdefault((r["task"], r["method"], r["frames"]), []).append(r["learning_cpu_s"])
+    lines = ["| task | method | frames | seeds | learning CPU s |", "|---|---|---|---|---|"]
+    for (t, m, f), v in sorted(by.items()):
+        lines.append(f"| {t} | {m} | {f // 1000}k | {len(v)} | {cell(v, '{:.1f}')} |")
+    return "\n".join(lines)
+
+
+def report(out: Path, plan: str = "default", figure: Optional[Path] = None) -> str:
     results = load_results(out / "runs")
     if not results:
         raise SystemExit(f"no results under {out / 'runs'}")
@@ -81,7 +96,14 @@ def report(out: Path, plan: str = "default") -> str:
             f"{results[0]['cpus']} shared cores (1-min load {min(loads):.1f}-{max(loads):.1f}); versions "
             f"{results[-1]['versions']}. return: mean over seeds of each seed's mean over 20 episodes, "
             f"± std over seeds; episode std: the std over a seed's 20 episodes, averaged.\n")
+    thresholds = {t.env_id: t.threshold for t in TASKS.values()}
+    curves_md = "\n".join(curve_table(results, thresholds, max(CURVE_FRAMES)))
     text = (head + "\n" + format_table(results) + "\nTargets (mean over the seeds run):\n\n"
-            + format_targets(results) + "\n\n" + format_missing(results, plan) + "\n")
+            + format_targets(results) + "\n\nLearning curves (mean return over seeds, lowest / highest seed; "
+            "offline methods: one fit per data set of that many frames):\n\n" + curves_md
+            + "\nLearning CPU time of the online runs:\n\n" + format_cpu(results) + "\n\n"
+            + format_missing(results, plan) + "\n")
     (out / "classic.md").write_text(text)
+    for path in [out / "classic_curves.png"] + ([figure] if figure is not None else []):
+        plot_curves(results, path, thresholds, max(CURVE_FRAMES))
     return text

@@ -19,6 +19,9 @@ evaluated by the same code, through SB3's ``predict(obs, deterministic=True)`` (
   0.2, gamma 0.9, timeout 30, hysteresis 0.01) on every task, and on BallChase the
   reproduction's collection env (ball 0.35-3 m away). A third cvq method joins through
   :data:`METHODS`: ``cvq_refined``, the same data fitted by ``Agent.refine`` (a refined state grid).
+* **tile coding** (``tiles``, BallChase only): the classic suite's tile coder, online, in the
+  env the pipeline's collection explores, evaluated by the pipeline's batch through both
+  cameras (``peers_tiles.py``; ``--plan tiles`` runs it alone).
 
 Tasks and metrics (evaluations fixed before any result was seen):
 
@@ -68,10 +71,16 @@ from the JSON files alone.
 """
 from __future__ import annotations
 
-import argparse
-import datetime as _dt
 import os
-import time
+
+# One BLAS thread, set before numpy loads (as bench/classic.py): the tile coder's dense dot
+# products otherwise spin OpenBLAS threads on the shared cores.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import datetime as _dt  # noqa: E402
+import time  # noqa: E402
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
@@ -194,6 +203,16 @@ class CvqMethod:
     family: str = "cvq"
 
 
+@dataclass(frozen=True)
+class TilesMethod:
+    """The classic suite's tile coder, online (``peers_tiles.py``)."""
+
+    tasks: Optional[Tuple[str, ...]] = (BALLCHASE,)
+    source: str = ("mushroom-rl TrueOnlineSARSALambda on Tiles, online, the classic suite's settings "
+                   "(classic_peers.TILES)")
+    family: str = "tiles"
+
+
 _ZOO = "rl-baselines3-zoo hyperparams/{}.yml (DLR-RM, commit {}), Pendulum-v1"
 METHODS: Dict[str, Any] = {
     "cvq": CvqMethod("cvq"),
@@ -205,6 +224,7 @@ METHODS: Dict[str, Any] = {
     "sac": Sb3Method("SAC"),
     "sac_zoo": Sb3Method("SAC", dict(learning_rate=1e-3), tasks=(PENDULUM,),
                          source=_ZOO.format("sac", "c94924e5")),
+    "tiles": TilesMethod(),
 }
 if hasattr(Agent, "refine"):  # the refined state grid, on the same data set as "cvq"
     METHODS["cvq_refined"] = CvqMethod(
@@ -224,11 +244,14 @@ PLANS: Dict[str, List[Tuple[str, Optional[Tuple[str, ...]], int, Optional[Tuple[
         ("sac", (BALLCHASE,), 25_000, (2,)), ("sac_zoo", None, 25_000, (1, 2)),
         ("sac", (MOUNTAINCAR, PENDULUM), 25_000, (1, 2)),
         ("sac", (BALLCHASE,), 100_000, (0,)),
+        ("tiles", None, 400_000, (0,)), ("tiles", None, 400_000, (1, 2)),
     ],
-    "full": [(m, None, 400_000, None) for m in ("cvq", "tabular", "cvq_refined", "ppo", "ppo_zoo", "sac_zoo", "sac")],
+    "tiles": [("tiles", None, 400_000, (0,)), ("tiles", None, 400_000, (1, 2))],
+    "full": [(m, None, 400_000, None) for m in ("cvq", "tabular", "cvq_refined", "ppo", "ppo_zoo", "sac_zoo", "sac",
+                                                 "tiles")],
 }
 _COST_MS = {"sac": 11.0, "sac_zoo": 11.0, "ppo": 0.6, "ppo_zoo": 0.6, "cvq": 0.2, "tabular": 0.2,
-            "cvq_refined": 0.25}
+            "cvq_refined": 0.25, "tiles": 1.0}
 
 
 def method_applies(name: str, task: str) -> bool:
@@ -380,6 +403,10 @@ def run_all(out: Path, runs, resume: bool) -> None:
         print(f"{_dt.datetime.now():%H:%M:%S} {task} {'+'.join(methods)} seed {seed} to {cps_run} ...", flush=True)
         if METHODS[methods[0]].family == "cvq":
             run_cvq(out, task, methods, seed, cps_run)
+        elif METHODS[methods[0]].family == "tiles":
+            import peers_tiles
+
+            peers_tiles.run(out, task, methods[0], seed, cps_run, result_path, _base_record)
         else:
             run_sb3(out, task, methods[0], seed, cps_run)
         print(f"   done in {time.perf_counter() - t0:.0f} s, load {os.getloadavg()}", flush=True)
@@ -396,7 +423,7 @@ def _groups(results) -> Dict[Tuple[str, str, int], List[Dict[str, Any]]]:
 
 
 def _method_order(m: str) -> Tuple[int, str]:
-    order = ["cvq", "cvq_refined", "tabular", "sac", "sac_zoo", "ppo", "ppo_zoo"]
+    order = ["cvq", "cvq_refined", "tabular", "tiles", "sac", "sac_zoo", "ppo", "ppo_zoo"]
     return (order.index(m) if m in order else len(order), m)
 
 
@@ -422,7 +449,7 @@ def format_table(results) -> str:
 
 
 _STYLE = {"cvq": ("C0", "-"), "cvq_refined": ("C9", "-"), "tabular": ("C1", "-"), "sac": ("C2", "-"),
-          "sac_zoo": ("C2", "--"), "ppo": ("C3", "-"), "ppo_zoo": ("C3", "--")}
+          "sac_zoo": ("C2", "--"), "ppo": ("C3", "-"), "ppo_zoo": ("C3", "--"), "tiles": ("C4", "-")}
 
 
 def _series(rs_by_frames, metric: str):

@@ -116,3 +116,38 @@ def test_seed_ranges_read_back(seeds):
     from cvq.paper.study.settings import parse_seeds
 
     assert parse_seeds(seed_ranges(seeds)) == seeds
+
+
+def _curve_record(method, seed, frames, curve=None, ret=None):
+    r = {"task": "CartPole-v1", "method": method, "seed": seed, "frames": frames, "experience_s": 1.0,
+         "learning_s": 1.0, "metrics": {"mean_return": curve[-1][1] if curve else ret}}
+    if curve:
+        r["curve"] = curve
+    return r
+
+
+def test_learning_curves_from_records(tmp_path):
+    from cvq.paper.curves import curves, frames_to_threshold
+
+    records = [  # an online method: a 100k run per seed (and its 25k cell, a prefix); an offline one per budget
+        _curve_record("tiles", 0, 100_000, [[5_000, 10.0], [25_000, 200.0], [100_000, 500.0]]),
+        _curve_record("tiles", 0, 25_000, [[5_000, 10.0], [25_000, 200.0]]),
+        _curve_record("tiles", 1, 100_000, [[5_000, 30.0], [25_000, 480.0], [100_000, 400.0]]),
+        _curve_record("cvq", 0, 25_000, ret=100.0), _curve_record("cvq", 0, 100_000, ret=300.0),
+        _curve_record("cvq", 0, 400_000, ret=50.0)]
+    cs = curves(records, max_frames=100_000)
+    tiles, cvq = cs[("CartPole-v1", "tiles")], cs[("CartPole-v1", "cvq")]
+    assert tiles["online"] and tiles["frames"] == [5_000, 25_000, 100_000] and tiles["seeds"] == [0, 1]
+    assert tiles["returns"].tolist() == [[10.0, 200.0, 500.0], [30.0, 480.0, 400.0]]
+    assert not cvq["online"] and cvq["frames"] == [25_000, 100_000]  # 400k is past the curve's end
+    assert frames_to_threshold(tiles, 475) == [100_000, 25_000] and frames_to_threshold(cvq, 475) == [None]
+    bench = {"bench": "bench/classic.py", "provenance": PROV, "records": records}
+    (tmp_path / "classic.json").write_text(json.dumps(bench))
+    out = tmp_path / "docs" / "results.md"
+    assert results.main(["--metrics", str(tmp_path / "none.json"), "--bench", str(tmp_path / "classic.json"),
+                         "--out", str(out)]) == 0
+    text = out.read_text()
+    assert "### Learning curves" in text and "| tiles | 2 | 20.0 (10 / 30) | 340.0 (200 / 480) | 450.0 (400 / 500) |" in text
+    assert "| cvq (offline) | 1 |  | 100.0 | 300.0 |" in text
+    figure = results.curves_figure_name(out, tmp_path / "classic.json")
+    assert f"]({figure})" in text and (out.parent / figure).stat().st_size > 0
