@@ -105,11 +105,12 @@ def curve_table(records: Sequence[Mapping[str, Any]], thresholds: Optional[Mappi
 
 def plot_curves(records: Sequence[Mapping[str, Any]], path: Optional[Union[str, Path]] = None,
                 thresholds: Optional[Mapping[str, float]] = None, max_frames: Optional[int] = None,
-                title: str = "return against frames: mean over seeds, band from the lowest to the highest seed"):
+                title: str = "return against frames\nmean over seeds, band from the lowest to the highest seed"):
     """One panel per task: every method's mean return over seeds against frames, with a band
     from the lowest to the highest seed (online methods solid, offline ones dashed, one point
     per budget); the task's threshold dotted. Returns the figure; writes it as a PNG to ``path``."""
     from matplotlib.figure import Figure
+    from matplotlib.ticker import FuncFormatter
 
     cs = curves(records, max_frames)
     tasks = list(dict.fromkeys(t for t, _ in cs))
@@ -134,6 +135,7 @@ def plot_curves(records: Sequence[Mapping[str, Any]], path: Optional[Union[str, 
         ax.set_xlabel("frames of experience", fontsize=8)
         ax.set_ylabel("mean return (20 episodes)", fontsize=8)
         ax.tick_params(labelsize=7)
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: _k(int(x))))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6, loc="best")
     fig.suptitle(title, fontsize=9)

@@ -238,8 +238,8 @@ def write(out: Path = DEFAULT_OUT, **kw: Any) -> Path:
             if has_curves(bench):
                 figures[str(path)] = curves_figure_name(out, path)
                 plot_curves(bench["records"], out.parent / figures[str(path)], max_frames=CURVE_MAX_FRAMES,
-                            title=f"{bench.get('bench', 'bench')}: return against frames, mean over seeds, "
-                                  f"band from the lowest to the highest seed")
+                            title=f"{bench.get('bench', 'bench')}: return against frames\n"
+                                  f"mean over seeds, band from the lowest to the highest seed")
     out.write_text(render(**kw, figures=figures))
     return out
 
