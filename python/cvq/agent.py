@@ -327,6 +327,23 @@ class Agent(SB3Protocol):
         self.history = {**fits[-1], "refine": history}
         return self.history
 
+    def refine_around(self, center: Union[Sequence[float], np.ndarray],
+                      half_width: Union[float, Sequence[float], np.ndarray]) -> _core.Grid:
+        """Add breakpoints to the state grid at ``center +- half_width`` on every axis (see
+        :func:`cvq.refinement.refine_around`), e.g. around a goal with its tolerance, so that the
+        experiences inside that box update only the box's representative states. The table is
+        carried over by eq. (5) (exact on the vertices both grids share; zeros stay zeros before
+        any fit), and the time to update is rebuilt on the new grid (an open online interval is
+        dropped). Returns the new state grid.
+
+        Raises:
+            ValueError: ``center`` not one finite number per state axis, a ``half_width`` that is
+                not positive, or a breakpoint outside the grid; the agent is unchanged.
+        """
+        grid = refinement.refine_around(self.state_grid, center, half_width)
+        self._attach(refinement.transfer(self.learner, grid), self.timing_spec)
+        return grid
+
     # -- persistence ------------------------------------------------------------------------
     def __getstate__(self) -> Dict[str, Any]:
         """The agent's settings (JSON: its spaces, a Box's or a Discrete's, and SB3's counters

@@ -34,10 +34,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from cvq import _core
+from cvq.errors import argument_error, finite_row
 from cvq.replay import arrays as _arrays, fit_until_stable
 
 __all__ = ["THRESHOLD", "MIN_EXPERIENCES", "ROUNDS", "VERTEX_FACTOR", "Discontinuities",
-           "discontinuities", "refine_grid", "transfer", "fit_until_stable", "refine", "cell_counts"]
+           "discontinuities", "refine_grid", "refine_around", "transfer", "fit_until_stable", "refine",
+           "cell_counts"]
 
 THRESHOLD = 0.25
 """Greedy-action distance (in [0, 1]) from which an edge counts as discontinuous. With the
@@ -139,6 +141,43 @@ def refine_grid(learner: Any, data: Any, *, threshold: float = THRESHOLD,
     return _core.refine_grid(learner.state_grid, learner.q, _actions(learner), _states(data),
                              _core_threshold(learner, threshold), min_experiences,
                              _max_vertices(learner, max_vertices))
+
+
+def refine_around(state_grid: _core.Grid, center: Any, half_width: Any) -> _core.Grid:
+    """``state_grid`` with breakpoints added at ``center - half_width`` and ``center + half_width``
+    on every axis: a box of representative states around ``center`` (a goal), fixed before
+    learning, so that experiences inside the box share no representative state with the
+    vertices outside it (eq. 2-3 take the cell's own width as unit length, footnote 1).
+
+    ``center``: ``n`` finite numbers; ``half_width``: one positive number for every axis or
+    ``n`` of them (e.g. a goal tolerance). A breakpoint that the grid has already is kept once.
+    The grid stays a tensor product (``Grid.from_points``, its interpolation kept), so the box's
+    breakpoints cross the whole state space. Returns the new grid.
+
+    Raises:
+        TypeError: ``center`` or ``half_width`` is not numeric.
+        ValueError (:class:`cvq.ArgumentError`): ``center`` not ``n`` finite numbers, a
+            ``half_width`` that is not positive and finite, or a breakpoint outside the open
+            box of the grid (between its first and last breakpoint of that axis).
+    """
+    if getattr(state_grid, "is_discrete", False):
+        raise argument_error("state_grid", "a discrete set of actions has no breakpoints to add")
+    n = int(state_grid.ndim)
+    c = finite_row(center, n, "center")
+    h = np.asarray(half_width)
+    h = finite_row(np.broadcast_to(h, (n,)) if h.ndim == 0 else h, n, "half_width")
+    if not (h > 0).all():
+        raise argument_error("half_width", f"must be positive on every axis, got {h.tolist()}")
+    points = []
+    for k, axis in enumerate(state_grid.points):
+        lo, hi = float(axis[0]), float(axis[-1])
+        new = [c[k] - h[k], c[k] + h[k]]
+        if not all(lo < p < hi for p in new):
+            raise argument_error("half_width", f"the box {new[0]:g} .. {new[1]:g} around center {c[k]:g} "
+                                 f"on axis {k} must lie inside the grid's {lo:g} .. {hi:g}")
+        same = [p for p in new if np.isclose(axis, p, rtol=0.0, atol=1e-9 * (hi - lo)).any()]
+        points.append(np.union1d(axis, [p for p in new if p not in same]))
+    return _core.Grid.from_points(points, interpolation=state_grid.interpolation)
 
 
 def transfer(learner: Any, state_grid: Any) -> Any:

@@ -95,6 +95,10 @@ class Args:
     """cvq_annealed: greedy-action distance (in [0, 1]) that makes an edge discontinuous"""
     refine_min_experiences: int = refinement.MIN_EXPERIENCES
     """cvq_annealed: the least start states a refined cell must hold"""
+    goal_box: Optional[float] = None
+    """cvq_annealed: its state grid gets breakpoints at the goal +- goal_box x the goal tolerance on
+    each image axis before learning (``Agent.refine_around``), so that the experiences inside the
+    goal disc update only the representative states of the goal's box; None: the paper's grid"""
     anneal_halvings: Optional[int] = 3
     """cvq_annealed: after the fit, replay on with alpha halved this many times (``Agent.anneal``),
     every ``anneal_every`` sweeps, then ``anneal_tail`` sweeps at the last alpha; None: no annealing"""
@@ -202,6 +206,8 @@ def check_fields(args: Args) -> None:
         raise ValueError(f"seed must be an integer from 0 to 2^31-1, got {args.seed}")
     if args.refine_rounds < 0:  # as refinement.refine checks it
         raise ValueError(f"refine_rounds must be >= 0, got {args.refine_rounds}")
+    if args.goal_box is not None and not args.goal_box > 0:
+        raise ValueError(f"goal_box must be > 0 (a multiple of the goal tolerance) or None, got {args.goal_box}")
     if args.anneal_halvings is not None and args.anneal_halvings < 0:
         raise ValueError(f"anneal_halvings must be >= 0 (or None), got {args.anneal_halvings}")
     if not 0 <= args.collect_goal_starts <= 1:

@@ -162,6 +162,10 @@ def check(args: Args) -> None:
             raise ValueError(f"fig9_push_speed must be at most {task.MAX_PUSH_SPEED} m/s, got {args.fig9_push_speed}")
         grid = make_agent(env, "cvq", args).state_grid
         try:
+            make_agent(env, "cvq_annealed", args)
+        except ValueError as e:
+            raise ValueError(f"goal_box={args.goal_box}: {e}") from None
+        try:
             _core.check_refinement(grid, np.asarray([GOAL]), args.refine_threshold, args.refine_min_experiences,
                                    refinement.VERTEX_FACTOR * len(grid))
         except _core.ArgumentError as e:
@@ -182,12 +186,18 @@ def batch_starts(args: Args, max_bearing: float) -> List[Dict[str, Any]]:
 
 def make_agent(spaces_of, method: str, args: Args) -> Agent:
     """An agent for ``method`` (one of :data:`METHODS`) on the paper's grids; ``spaces_of`` is an
-    env or a :class:`Setup`. ``cvq_annealed`` starts as ``cvq``: :func:`train` anneals it."""
+    env or a :class:`Setup`. ``cvq_annealed`` starts as ``cvq`` (with ``args.goal_box``, on a
+    state grid with the goal's box added, sized by the env's goal tolerance): :func:`train`
+    anneals it."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    return Agent(spaces_of.observation_space, spaces_of.action_space, state_num=args.state_num,
-                 action_num=args.action_num, method="cvq" if method == "cvq_annealed" else method,
-                 alpha=args.alpha, gamma=args.gamma, seed=args.seed, timing=timing_spec(args))
+    agent = Agent(spaces_of.observation_space, spaces_of.action_space, state_num=args.state_num,
+                  action_num=args.action_num, method="cvq" if method == "cvq_annealed" else method,
+                  alpha=args.alpha, gamma=args.gamma, seed=args.seed, timing=timing_spec(args))
+    if method == "cvq_annealed" and args.goal_box is not None:
+        tolerance = spaces_of.goal_tolerance if isinstance(spaces_of, Setup) else goal_tolerance_of(spaces_of)
+        agent.refine_around(GOAL, args.goal_box * tolerance)
+    return agent
 
 
 def train(agent: Agent, data: Dataset, args: Args, enhanced: bool = False) -> Dict[str, Any]:
