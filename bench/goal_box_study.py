@@ -1,4 +1,5 @@
-"""Tuning study of ``Args.goal_box`` (the goal's box in ``cvq_annealed``'s state grid) on one
+"""Tuning study of ``Args.goal_box`` (the goal's box in ``cvq_annealed``'s state grid) and
+``Args.goal_attribution`` (the goal disc's experiences replayed from the goal) on one
 data set per seed: the pipeline's collection once per seed (cached), then ``cvq_annealed``
 trained with each ``goal_box`` value and evaluated on the protocol's starts.
 
@@ -7,7 +8,7 @@ Every stage is the pipeline's own (``experiment.collect_data``, ``make_agent``, 
 ``cvq study --set goal_box=V`` gives for ``cvq_annealed`` on the same seed, at a fraction of the
 cost (the collection, most of a run, is paid once per seed rather than once per value).
 
-    python bench/goal_box_study.py --seeds 100-119 --values None,1,1.5 --cache runs/goalbox-cache \\
+    python bench/goal_box_study.py --seeds 100-119 --values None,box=0.5,attr=1 --cache runs/goalbox-cache \\
         --study runs/goalres-base --out runs/goalbox.json
 
 ``--study DIR``: a ``cvq study`` folder of the same seeds at the defaults, whose tabular jerk
@@ -54,10 +55,21 @@ def vertex_action(agent, point):
             float(row[-1] - row[-2]))
 
 
+def settings(value):
+    """A variant's settings: None (the defaults), a number or ``box=V`` (``goal_box``), ``attr=V``
+    (``goal_attribution``)."""
+    if value is None:
+        return {}
+    if isinstance(value, float):
+        return {"goal_box": value}
+    key, v = value.split("=")
+    return {{"box": "goal_box", "attr": "goal_attribution"}[key]: float(v)}
+
+
 def evaluate(seed: int, value, data, setup, base: Args, cache: Path):
-    args = replace(base, seed=seed, goal_box=value)
+    args = replace(base, seed=seed, **settings(value))
     agent = experiment.make_agent(setup, "cvq_annealed", args)
-    experiment.train(agent, data, args, enhanced=True)
+    experiment.train(agent, data, args, enhanced=True, goal_tolerance=setup.goal_tolerance)
     path = agent.save(cache / f"seed-{seed}" / f"agent_goal_box={value}.npz")
     starts = experiment.batch_starts(args, setup.max_bearing)
     stats = experiment.evaluate_batch(path, starts, camera=args.batch_camera, goal_tolerance=args.goal_tolerance,
@@ -82,7 +94,8 @@ def passes(s, tab_jerk):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--seeds", required=True)
-    p.add_argument("--values", default="None,1", help="goal_box values, comma-separated (None: the paper's grid)")
+    p.add_argument("--values", default="None,attr=1", help="variants, comma-separated: None (the defaults), "
+                   "box=V or V (goal_box), attr=V (goal_attribution)")
     p.add_argument("--cache", default="runs/goalbox-cache")
     p.add_argument("--study", default=None)
     p.add_argument("--out", default="runs/goalbox.json")
@@ -90,7 +103,7 @@ def main(argv=None):
     seeds = parse_seeds(a.seeds)
     if min(seeds) < 100:
         sys.exit("tune on seeds 100 and above")
-    values = [None if v == "None" else float(v) for v in a.values.split(",")]
+    values = [None if v == "None" else (v if "=" in v else float(v)) for v in a.values.split(",")]
     base = Args(batch_camera="analytic", workers=1, progress=False, figures=False)
     cache, out = Path(a.cache), Path(a.out)
     results = json.loads(out.read_text()) if out.exists() else {}

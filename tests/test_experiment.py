@@ -213,6 +213,8 @@ def test_collect_explore_mixture():
     (dict(goal_box=0.0), ValueError, "goal_box must be > 0"),
     (dict(goal_box=float("nan")), ValueError, "goal_box must be a finite number"),
     (dict(goal_box=20.0), ValueError, "goal_box=20.0: half_width: the box"),
+    (dict(goal_attribution=0.0), ValueError, "goal_attribution must be > 0"),
+    (dict(goal_attribution="1"), TypeError, "goal_attribution must be of type float"),
     (dict(bearing_fraction=0.0), ValueError, "bearing_fraction must be in (0, 1]"),
     (dict(goal_tolerance=0.0), ValueError, "goal_tolerance must be > 0"),
     (dict(collect_distance=(3.0, 1.0)), ValueError, "collect_distance=(3.0, 1.0)"),

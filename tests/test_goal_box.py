@@ -165,3 +165,62 @@ def test_the_pipeline_gives_the_box_to_cvq_annealed_only():
         assert {123, 133} <= set(x)
     finally:
         env.close()
+
+
+# -- the goal disc's experiences replayed from the goal (cvq.goal, Args.goal_attribution) ------
+def test_attribution_moves_the_disc_starts_to_the_goal_and_keeps_the_rest():
+    from cvq import goal
+
+    X, U, R, XN, T = data = small_data(k=2000)
+    X2, U2, R2, XN2, T2 = goal.attribute_to_goal(data, GOAL, TOLERANCE)
+    disc = np.hypot(*(X - GOAL).T) <= TOLERANCE
+    assert 5 < disc.sum() < len(X)
+    np.testing.assert_array_equal(X2[disc], np.tile(GOAL, (disc.sum(), 1)))
+    np.testing.assert_array_equal(X2[~disc], X[~disc])
+    for new, old in ((U2, U), (R2, R), (XN2, XN), (T2, T)):
+        np.testing.assert_array_equal(new, old)
+    assert not np.shares_memory(X2, X) and (X[disc] != GOAL).any()   # the data set is not changed
+
+
+def test_attributed_experiences_reach_the_goal_vertex_only():
+    from cvq import goal
+
+    actions = cvq.Grid([-1, -1], [1, 1], [5, 5])
+    X = disc_points(50)
+    data = (X, np.zeros((50, 2)), np.full(50, 30.0), X, np.zeros(50, dtype=bool))
+    for attributed, rows in ((False, 4), (True, 1)):
+        learner = cvq.ContinuousQ(paper_grid(), actions, alpha=0.2, gamma=0.9)
+        learner.fit(*(goal.attribute_to_goal(data, GOAL, TOLERANCE) if attributed else data), epochs=1)
+        touched = np.flatnonzero((np.asarray(learner.q) != 0).any(axis=1))
+        assert len(touched) >= rows and (len(touched) == 1) == attributed
+        assert int(paper_grid().nearest(GOAL)) in touched
+
+
+@pytest.mark.parametrize("center, radius, arg", [
+    ((128.0,), 10.0, "center"), ((float("nan"), 110.0), 10.0, "center"),
+    (GOAL, 0.0, "radius"), (GOAL, -1.0, "radius"), (GOAL, float("nan"), "radius"), (GOAL, (1.0, 2.0), "radius"),
+])
+def test_attribution_bad_input_names_the_argument(center, radius, arg):
+    from cvq import goal
+
+    with pytest.raises(cvq.ArgumentError, match=f"^{arg}:"):
+        goal.attribute_to_goal(small_data(), center, radius)
+    with pytest.raises(TypeError, match="^radius:"):
+        goal.attribute_to_goal(small_data(), GOAL, "ten")
+
+
+def test_the_pipeline_attributes_for_cvq_annealed_only():
+    from cvq.paper.experiment import Args, train
+
+    data = small_data(k=1500)
+    plain, attributed = image_agent(), image_agent()
+    args = Args(goal_attribution=1.0, max_sweeps=3, anneal_halvings=None, progress=False)
+    train(plain, data, args, enhanced=False, goal_tolerance=TOLERANCE)
+    train(attributed, data, args, enhanced=True, goal_tolerance=TOLERANCE)
+    reference = image_agent()
+    from cvq import goal
+    reference.fit(goal.attribute_to_goal(data, GOAL, TOLERANCE), max_sweeps=3)
+    np.testing.assert_array_equal(attributed.q, reference.q)
+    assert not np.array_equal(plain.q, attributed.q)
+    with pytest.raises(ValueError, match="goal_tolerance"):
+        train(image_agent(), data, args, enhanced=True)

@@ -99,6 +99,11 @@ class Args:
     """cvq_annealed: its state grid gets breakpoints at the goal +- goal_box x the goal tolerance on
     each image axis before learning (``Agent.refine_around``), so that the experiences inside the
     goal disc update only the representative states of the goal's box; None: the paper's grid"""
+    goal_attribution: Optional[float] = None
+    """cvq_annealed: experiences that start within goal_attribution x the goal tolerance of the
+    goal are replayed from the goal's representative state (``cvq.goal.attribute_to_goal``), so
+    that the goal disc's reward reaches no neighbouring representative state through eq. (9);
+    None: every experience from where it started (the paper's)"""
     anneal_halvings: Optional[int] = 3
     """cvq_annealed: after the fit, replay on with alpha halved this many times (``Agent.anneal``),
     every ``anneal_every`` sweeps, then ``anneal_tail`` sweeps at the last alpha; None: no annealing"""
@@ -208,6 +213,9 @@ def check_fields(args: Args) -> None:
         raise ValueError(f"refine_rounds must be >= 0, got {args.refine_rounds}")
     if args.goal_box is not None and not args.goal_box > 0:
         raise ValueError(f"goal_box must be > 0 (a multiple of the goal tolerance) or None, got {args.goal_box}")
+    if args.goal_attribution is not None and not args.goal_attribution > 0:
+        raise ValueError(f"goal_attribution must be > 0 (a multiple of the goal tolerance) or None, "
+                         f"got {args.goal_attribution}")
     if args.anneal_halvings is not None and args.anneal_halvings < 0:
         raise ValueError(f"anneal_halvings must be >= 0 (or None), got {args.anneal_halvings}")
     if not 0 <= args.collect_goal_starts <= 1:

@@ -43,6 +43,7 @@ import numpy as np
 
 from cvq import _core, refinement
 from cvq.agent import Agent
+from cvq.goal import attribute_to_goal
 from cvq.data import Dataset, collect
 from cvq.timing import TimingSpec
 from cvq.envs import GOAL
@@ -200,15 +201,21 @@ def make_agent(spaces_of, method: str, args: Args) -> Agent:
     return agent
 
 
-def train(agent: Agent, data: Dataset, args: Args, enhanced: bool = False) -> Dict[str, Any]:
+def train(agent: Agent, data: Dataset, args: Args, enhanced: bool = False,
+          goal_tolerance: Optional[float] = None) -> Dict[str, Any]:
     """Offline replay of ``data`` until ``agent``'s greedy policy is stable (see Agent.fit);
     ``enhanced``: the ``cvq_annealed`` method, its replay annealed (Agent.anneal,
     ``args.anneal_*``) after ``args.refine_rounds`` rounds of refinement (Agent.refine,
-    ``args.refine_*``; none by default)."""
+    ``args.refine_*``; none by default), with ``args.goal_attribution`` its experiences inside
+    the goal disc (``goal_tolerance``, the env's, px) replayed from the goal itself."""
     shuffle = args.seed if args.shuffle else None
     if not enhanced:
         return agent.fit(data, max_sweeps=args.max_sweeps, patience=args.patience, shuffle=shuffle,
                          progress=args.progress)
+    if args.goal_attribution is not None:
+        if goal_tolerance is None:
+            raise ValueError("train: goal_attribution needs the env's goal_tolerance")
+        data = attribute_to_goal(data, GOAL, args.goal_attribution * goal_tolerance)
     agent.refine(data, rounds=args.refine_rounds, threshold=args.refine_threshold,
                  min_experiences=args.refine_min_experiences, max_sweeps=args.max_sweeps,
                  patience=args.patience, shuffle=shuffle, progress=args.progress)
@@ -271,7 +278,8 @@ def train_agents(run: Run) -> Dict[str, Agent]:
     for method in METHODS:
         _log(f"[2/6] training {method} by offline replay ...", run.quiet)
         agent = make_agent(run.setup, method, run.args)
-        h = train(agent, run.data, run.args, enhanced=(method == "cvq_annealed"))
+        h = train(agent, run.data, run.args, enhanced=(method == "cvq_annealed"),
+                  goal_tolerance=run.setup.goal_tolerance)
         agent.save(run.out / f"agent_{method}.npz")
         run.agents[method] = agent
         sweeps, stable = replay_summary(agent)
