@@ -14,7 +14,7 @@ from cvq.persist import load, save
 from cvq.timing import TimingSpec
 from cvq.collection import CollectionSpec
 from cvq.agent import Agent
-from cvq import data
+from cvq import data, goal
 from cvq.envs import register_envs
 
 register_envs()
@@ -30,6 +30,7 @@ __all__ = [
     "TimingSpec",
     "UpdateTiming",
     "data",
+    "goal",
     "load",
     "save",
     "__version__",

@@ -99,11 +99,11 @@ class Args:
     """cvq_annealed: its state grid gets breakpoints at the goal +- goal_box x the goal tolerance on
     each image axis before learning (``Agent.refine_around``), so that the experiences inside the
     goal disc update only the representative states of the goal's box; None: the paper's grid"""
-    goal_attribution: Optional[float] = None
+    goal_attribution: Optional[float] = 1.0
     """cvq_annealed: experiences that start within goal_attribution x the goal tolerance of the
     goal are replayed from the goal's representative state (``cvq.goal.attribute_to_goal``), so
     that the goal disc's reward reaches no neighbouring representative state through eq. (9);
-    None: every experience from where it started (the paper's)"""
+    None: every experience from where it started (the paper's; why: docs/research/goal-resolution.md)"""
     anneal_halvings: Optional[int] = 3
     """cvq_annealed: after the fit, replay on with alpha halved this many times (``Agent.anneal``),
     every ``anneal_every`` sweeps, then ``anneal_tail`` sweeps at the last alpha; None: no annealing"""

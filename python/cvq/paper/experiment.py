@@ -13,7 +13,8 @@
    alpha 0.2, gamma 0.9, replayed offline (in the recorded order) until the greedy policy
    snapshot ``greedy_indices()`` has not changed for ``patience`` sweeps. A third method,
    ``cvq_annealed``, is an enhancement beyond the 1999 paper: the same learner on the same
-   data, its replay continued with a decreasing step size (:meth:`cvq.Agent.anneal`); with
+   data, its replay continued with a decreasing step size (:meth:`cvq.Agent.anneal`), the
+   experiences inside the goal disc replayed from the goal (``Args.goal_attribution``); with
    ``refine_rounds > 0`` its state grid is also refined where the greedy action is
    discontinuous, as the authors' follow-ups do (Takeda et al. 2000, 2001;
    :meth:`cvq.Agent.refine`, :mod:`cvq.refinement`).
