@@ -208,14 +208,17 @@ def train(agent: Agent, data: Dataset, args: Args, enhanced: bool = False,
     ``enhanced``: the ``cvq_annealed`` method, its replay annealed (Agent.anneal,
     ``args.anneal_*``) after ``args.refine_rounds`` rounds of refinement (Agent.refine,
     ``args.refine_*``; none by default), with ``args.goal_attribution`` its experiences inside
-    the goal disc (``goal_tolerance``, the env's, px) replayed from the goal itself."""
+    the goal disc (``goal_tolerance``, the env's, px; by default the data set's
+    ``meta["goal_tolerance"]``) replayed from the goal itself."""
     shuffle = args.seed if args.shuffle else None
     if not enhanced:
         return agent.fit(data, max_sweeps=args.max_sweeps, patience=args.patience, shuffle=shuffle,
                          progress=args.progress)
     if args.goal_attribution is not None:
+        if goal_tolerance is None:  # collect_data notes the env's tolerance in the data set
+            goal_tolerance = getattr(data, "meta", {}).get("goal_tolerance")
         if goal_tolerance is None:
-            raise ValueError("train: goal_attribution needs the env's goal_tolerance")
+            raise ValueError("train: goal_attribution needs the env's goal_tolerance (px)")
         data = attribute_to_goal(data, GOAL, args.goal_attribution * goal_tolerance)
     agent.refine(data, rounds=args.refine_rounds, threshold=args.refine_threshold,
                  min_experiences=args.refine_min_experiences, max_sweeps=args.max_sweeps,
