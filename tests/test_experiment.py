@@ -73,11 +73,13 @@ def test_quick_run_learns(quick_run):
     assert cvq_["jerk"] <= tab["jerk"] / 10, (cvq_["jerk"], tab["jerk"])
     assert ref["jerk"] <= tab["jerk"] / 10 and ref["ball_lost_rate"] < tab["ball_lost_rate"], (ref, tab)
     # the frozen defaults: no refinement round, then the annealed replay (3 halvings of
-    # alpha, 10 sweeps each, 20 at alpha / 8) of cvq's learner on the same data
+    # alpha, 10 sweeps each, 20 at alpha / 8) of cvq's learner on the same data, its experiences
+    # inside the goal disc replayed from the goal (goal_attribution): a fit of its own
     assert ref["refine"]["vertices"] == 81 and ref["refine"]["rounds"] == []
     alpha = m["config"]["alpha"]
+    assert m["config"]["goal_attribution"] == 1.0 and m["config"]["goal_box"] is None
     assert ref["anneal"] == {**ref["anneal"], "sweeps": 50, "alpha_first": alpha, "alpha_last": alpha / 8}
-    assert ref["sweeps"] == cvq_["sweeps"] + 50
+    assert ref["sweeps"] == sum(ref["refine"]["sweeps"]) + 50
 
 
 @pytest.mark.slow
