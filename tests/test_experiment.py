@@ -73,11 +73,13 @@ def test_quick_run_learns(quick_run):
     assert cvq_["jerk"] <= tab["jerk"] / 10, (cvq_["jerk"], tab["jerk"])
     assert ref["jerk"] <= tab["jerk"] / 10 and ref["ball_lost_rate"] < tab["ball_lost_rate"], (ref, tab)
     # the frozen defaults: no refinement round, then the annealed replay (3 halvings of
-    # alpha, 10 sweeps each, 20 at alpha / 8) of cvq's learner on the same data
+    # alpha, 10 sweeps each, 20 at alpha / 8) of cvq's learner on the same data, its experiences
+    # inside the goal disc replayed from the goal (goal_attribution): a fit of its own
     assert ref["refine"]["vertices"] == 81 and ref["refine"]["rounds"] == []
     alpha = m["config"]["alpha"]
+    assert m["config"]["goal_attribution"] == 1.0 and m["config"]["goal_box"] is None
     assert ref["anneal"] == {**ref["anneal"], "sweeps": 50, "alpha_first": alpha, "alpha_last": alpha / 8}
-    assert ref["sweeps"] == cvq_["sweeps"] + 50
+    assert ref["sweeps"] == sum(ref["refine"]["sweeps"]) + 50
 
 
 @pytest.mark.slow
@@ -210,6 +212,11 @@ def test_collect_explore_mixture():
     (dict(refine_rounds=-1), ValueError, "refine_rounds must be >= 0"),
     (dict(refine_threshold=float("nan")), ValueError, "refine_threshold must be a finite number"),
     (dict(refine_threshold=-0.5), ValueError, "refine_threshold: must be a finite action distance"),
+    (dict(goal_box=0.0), ValueError, "goal_box must be > 0"),
+    (dict(goal_box=float("nan")), ValueError, "goal_box must be a finite number"),
+    (dict(goal_box=20.0), ValueError, "goal_box=20.0: half_width: the box"),
+    (dict(goal_attribution=0.0), ValueError, "goal_attribution must be > 0"),
+    (dict(goal_attribution="1"), TypeError, "goal_attribution must be of type float"),
     (dict(bearing_fraction=0.0), ValueError, "bearing_fraction must be in (0, 1]"),
     (dict(goal_tolerance=0.0), ValueError, "goal_tolerance must be > 0"),
     (dict(collect_distance=(3.0, 1.0)), ValueError, "collect_distance=(3.0, 1.0)"),

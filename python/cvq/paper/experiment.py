@@ -14,7 +14,8 @@
    alpha 0.2, gamma 0.9, replayed offline (in the recorded order) until the greedy policy
    snapshot ``greedy_indices()`` has not changed for ``patience`` sweeps. A third method,
    ``cvq_annealed``, is an enhancement beyond the 1999 paper: the same learner on the same
-   data, its replay continued with a decreasing step size (:meth:`cvq.Agent.anneal`); with
+   data, its replay continued with a decreasing step size (:meth:`cvq.Agent.anneal`), the
+   experiences inside the goal disc replayed from the goal (``Args.goal_attribution``); with
    ``refine_rounds > 0`` its state grid is also refined where the greedy action is
    discontinuous, as the authors' follow-ups do (Takeda et al. 2000, 2001;
    :meth:`cvq.Agent.refine`, :mod:`cvq.refinement`).
@@ -45,6 +46,7 @@ import numpy as np
 
 from cvq import _core, refinement
 from cvq.agent import Agent
+from cvq.goal import attribute_to_goal
 from cvq.data import Dataset
 from cvq.streams import collect_streams
 from cvq.timing import TimingSpec
@@ -165,6 +167,10 @@ def check(args: Args) -> None:
             raise ValueError(f"fig9_push_speed must be at most {task.MAX_PUSH_SPEED} m/s, got {args.fig9_push_speed}")
         grid = make_agent(env, "cvq", args).state_grid
         try:
+            make_agent(env, "cvq_annealed", args)
+        except ValueError as e:
+            raise ValueError(f"goal_box={args.goal_box}: {e}") from None
+        try:
             _core.check_refinement(grid, np.asarray([GOAL]), args.refine_threshold, args.refine_min_experiences,
                                    refinement.VERTEX_FACTOR * len(grid))
         except _core.ArgumentError as e:
@@ -185,23 +191,38 @@ def batch_starts(args: Args, max_bearing: float) -> List[Dict[str, Any]]:
 
 def make_agent(spaces_of, method: str, args: Args) -> Agent:
     """An agent for ``method`` (one of :data:`METHODS`) on the paper's grids; ``spaces_of`` is an
-    env or a :class:`Setup`. ``cvq_annealed`` starts as ``cvq``: :func:`train` anneals it."""
+    env or a :class:`Setup`. ``cvq_annealed`` starts as ``cvq`` (with ``args.goal_box``, on a
+    state grid with the goal's box added, sized by the env's goal tolerance): :func:`train`
+    anneals it."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    return Agent(spaces_of.observation_space, spaces_of.action_space, state_num=args.state_num,
-                 action_num=args.action_num, method="cvq" if method == "cvq_annealed" else method,
-                 alpha=args.alpha, gamma=args.gamma, seed=args.seed, timing=timing_spec(args))
+    agent = Agent(spaces_of.observation_space, spaces_of.action_space, state_num=args.state_num,
+                  action_num=args.action_num, method="cvq" if method == "cvq_annealed" else method,
+                  alpha=args.alpha, gamma=args.gamma, seed=args.seed, timing=timing_spec(args))
+    if method == "cvq_annealed" and args.goal_box is not None:
+        tolerance = spaces_of.goal_tolerance if isinstance(spaces_of, Setup) else goal_tolerance_of(spaces_of)
+        agent.refine_around(GOAL, args.goal_box * tolerance)
+    return agent
 
 
-def train(agent: Agent, data: Dataset, args: Args, enhanced: bool = False) -> Dict[str, Any]:
+def train(agent: Agent, data: Dataset, args: Args, enhanced: bool = False,
+          goal_tolerance: Optional[float] = None) -> Dict[str, Any]:
     """Offline replay of ``data`` until ``agent``'s greedy policy is stable (see Agent.fit);
     ``enhanced``: the ``cvq_annealed`` method, its replay annealed (Agent.anneal,
     ``args.anneal_*``) after ``args.refine_rounds`` rounds of refinement (Agent.refine,
-    ``args.refine_*``; none by default)."""
+    ``args.refine_*``; none by default), with ``args.goal_attribution`` its experiences inside
+    the goal disc (``goal_tolerance``, the env's, px; by default the data set's
+    ``meta["goal_tolerance"]``) replayed from the goal itself."""
     shuffle = args.seed if args.shuffle else None
     if not enhanced:
         return agent.fit(data, max_sweeps=args.max_sweeps, patience=args.patience, shuffle=shuffle,
                          progress=args.progress)
+    if args.goal_attribution is not None:
+        if goal_tolerance is None:  # collect_data notes the env's tolerance in the data set
+            goal_tolerance = getattr(data, "meta", {}).get("goal_tolerance")
+        if goal_tolerance is None:
+            raise ValueError("train: goal_attribution needs the env's goal_tolerance (px)")
+        data = attribute_to_goal(data, GOAL, args.goal_attribution * goal_tolerance)
     agent.refine(data, rounds=args.refine_rounds, threshold=args.refine_threshold,
                  min_experiences=args.refine_min_experiences, max_sweeps=args.max_sweeps,
                  patience=args.patience, shuffle=shuffle, progress=args.progress)
@@ -268,7 +289,8 @@ def train_agents(run: Run) -> Dict[str, Agent]:
     for method in METHODS:
         _log(f"[2/6] training {method} by offline replay ...", run.quiet)
         agent = make_agent(run.setup, method, run.args)
-        h = train(agent, run.data, run.args, enhanced=(method == "cvq_annealed"))
+        h = train(agent, run.data, run.args, enhanced=(method == "cvq_annealed"),
+                  goal_tolerance=run.setup.goal_tolerance)
         agent.save(run.out / f"agent_{method}.npz")
         run.agents[method] = agent
         sweeps, stable = replay_summary(agent)
