@@ -77,7 +77,7 @@ def test_parse_setting_by_field_type(text, key, value):
 @pytest.mark.parametrize("text, needle", [
     ("alhpa=0.1", "unknown setting 'alhpa' (did you mean alpha?)"), ("bogus=1", "unknown setting"),
     ("alpha=abc", "alpha must be a number"), ("alpha=nan", "finite"), ("collect_frames=1.5", "must be an integer"),
-    ("shuffle=maybe", "true or false"), ("state_num=9", "takes 2 values"), ("state_num=9,9,9", "takes 2 values"),
+    ("shuffle=maybe", "true or false"),
     ("state_num=9,x", "must be an integer"), ("batch_camera=fisheye", "must be one of"),
     ("eval_frames=many", "must be an integer"), ("seed=3", "set by the study (--seeds)"),
     ("out=/tmp/x", "set by the study"), ("workers=4", "set by the study"), ("figures=true", "--figures"),
@@ -86,6 +86,17 @@ def test_parse_setting_by_field_type(text, key, value):
 def test_parse_setting_rejects(text, needle):
     with pytest.raises(StudyError) as e:
         parse_setting(text)
+    assert needle in str(e.value) and "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("sets, needle", [
+    (["state_num=9"], "state_num takes 2 values"), (["state_num=9,9,9"], "state_num takes 2 values"),
+    (["task=shoot", "state_num=9,9"], "state_num takes 4 values"),
+])
+def test_state_num_takes_the_tasks_axes(sets, needle):
+    """A state grid's axes are the task's state's (checked with the task, before any run)."""
+    with pytest.raises(StudyError) as e:
+        Study.parse("0", sets=sets)
     assert needle in str(e.value) and "\n" not in str(e.value)
 
 

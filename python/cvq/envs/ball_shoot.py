@@ -16,6 +16,7 @@ from cvq.envs import CAMERA_MODES
 from cvq.envs.base import RobotEnv
 from cvq.envs.camera import CameraModel, ball_in_robot_frame, segment_ball, segment_goal
 from cvq.envs.rendering import RenderedCamera
+from cvq.envs.shoot_collection import BallShootCollection
 from cvq.envs.shoot_task import GOAL_SCORED, BallShootTask
 from cvq.envs.task import BALL_ASSET, finite_float
 
@@ -88,6 +89,13 @@ class BallShootEnv(RobotEnv):
     `ball_centroid`, `goal_centroid` (the observation's values, float64), `ball_world`
     (world x, y, m), `robot_pose` (world x, y in m and yaw in radians), `end` (None,
     `"goal"` or `"out_of_field"`).
+
+    ## Offline data
+
+    `env.unwrapped.collection()` is the env's recommended collection for offline replay, a
+    `cvq.envs.shoot_collection.BallShootCollection`, which `cvq.data.collect(env, ...)` follows
+    unless given another: held representative actions, and Learning from Easy Missions, the start
+    difficulty ramping from 0 to 1 over the collection's first frames.
 
     ## Cameras
 
@@ -173,6 +181,10 @@ class BallShootEnv(RobotEnv):
         return obs, float(end == GOAL_SCORED), end is not None, False, info
 
     # ------------------------------------------------------------------ extras
+    def collection(self) -> BallShootCollection:
+        """The recommended collection of offline data on this env (see "Offline data")."""
+        return BallShootCollection()
+
     def set_ball_velocity(self, velocity_xy: Any) -> None:
         """Set the ball rolling with world velocity ``(vx, vy)`` m/s (without slipping)."""
         v = np.asarray(velocity_xy, dtype=np.float64).reshape(-1)

@@ -17,9 +17,15 @@ from cvq import refinement
 from cvq.collection import EXPLORE_MODES
 from cvq.envs import CAMERA_MODES
 from cvq.envs.collection import BallChaseCollection
+from cvq.envs.shoot_collection import BallShootCollection
+from cvq.space_grids import Interpolation
 
-__all__ = ["Args", "COLLECT_GOAL_MODES", "MAX_SEED", "field_types", "choices", "check_value", "check_fields"]
+__all__ = ["Args", "TASKS", "TASK_DEFAULTS", "QUICK_DEFAULTS", "COLLECT_GOAL_MODES", "MAX_SEED", "field_types", "choices", "check_value", "check_fields"]
 
+Task = Literal["chase", "shoot"]
+#: the experiment's tasks: the paper's ball chasing (``cvq/BallChase-v0``) and shooting
+#: (``cvq/BallShoot-v0``, docs/shoot.md)
+TASKS: Tuple[str, ...] = get_args(Task)
 CollectGoal = Literal["terminal", "continue"]
 #: what the goal does during collection (see :attr:`Args.collect_goal`)
 COLLECT_GOAL_MODES: Tuple[str, ...] = get_args(CollectGoal)
@@ -29,8 +35,21 @@ MAX_SEED = 2**31 - 1
 #: fields that count something: at least 1 (None, where allowed, keeps a default)
 #: the env's recommended collection: the collection settings' defaults
 RECOMMENDED = BallChaseCollection()
+SHOOT_RECOMMENDED = BallShootCollection()
+#: the fields whose default (None in :class:`Args`) depends on the task
+TASK_DEFAULTS: Dict[str, Dict[str, Any]] = {
+    "chase": dict(state_num=(9, 9), collect_frames=400_000, batch_camera="render"),
+    "shoot": dict(state_num=(7, 5, 7, 5), collect_frames=400_000, batch_camera="analytic"),
+}
+#: the state's dimension per task: the ball's centroid; the ball's and the goal's centroids
+STATE_AXES: Dict[str, int] = {"chase": 2, "shoot": 4}
+#: what ``--quick`` changes, per task
+QUICK_DEFAULTS: Dict[str, Dict[str, Any]] = {
+    "chase": dict(collect_frames=120_000, batch_starts=50, batch_camera="analytic"),
+    "shoot": dict(collect_frames=60_000, batch_starts=20, batch_camera="analytic"),
+}
 COUNTS = ("collect_frames", "timeout", "max_sweeps", "patience", "refine_min_experiences", "eval_frames",
-          "batch_starts", "workers", "fig9_frames", "anneal_every", "anneal_tail")
+          "batch_starts", "workers", "fig9_frames", "anneal_every", "anneal_tail", "collect_episode_frames")
 
 
 @dataclass
@@ -41,8 +60,12 @@ class Args:
     """output folder (figures, metrics.json, dataset.npz, agents)"""
     seed: int = 0
     """seed of everything: collection resets and actions, learners, evaluation starts"""
-    collect_frames: int = 400_000
-    """frames (1/30 s each) of random exploration to collect (paper: random action selection)"""
+    task: Task = "chase"
+    """the experiment: "chase" (the paper's section 4 on cvq/BallChase-v0) or "shoot" (cvq/BallShoot-v0,
+    docs/shoot.md); the fields whose default is None take the task's (``TASK_DEFAULTS``)"""
+    collect_frames: Optional[int] = None
+    """frames (1/30 s each) of random exploration to collect (paper: random action selection);
+    None: the task's (chase 400,000, shoot 400,000)"""
     collect_camera: Camera = "analytic"
     """camera of the collection env: "analytic" (projected centroid, fast) or "render" (segmented image)"""
     collect_distance: Tuple[float, float] = RECOMMENDED.start_distance_range
@@ -70,8 +93,21 @@ class Args:
     (``cvq.envs.goal_starts``; the env's own random start keeps the ball away from the goal), so
     that exploration experiences holding still there; the rest start as ``collect_distance`` says.
     The paper's reading: 0"""
-    state_num: Tuple[int, int] = (9, 9)
-    """representative states per image axis (paper: 9 x 9)"""
+    collect_ramp: float = 0.5
+    """shoot: learning from easy missions, the share of the collection's frames over which the start
+    difficulty ramps from 0 to 1 (``cvq.envs.shoot_collection.BallShootCollection``); 0: no schedule,
+    every start's difficulty uniform in [0, 1]"""
+    collect_revisit: float = SHOOT_RECOMMENDED.revisit
+    """shoot: share of the collection episodes whose difficulty is drawn uniform in [0, ramp] (the
+    missions learnt so far) instead of at the ramp's current difficulty"""
+    collect_episode_frames: Optional[int] = SHOOT_RECOMMENDED.episode_frames
+    """shoot: frames after which a collection episode is cut (None: the env's 600-frame limit)"""
+    state_num: Optional[Tuple[int, ...]] = None
+    """representative states per observation axis; None: the task's (chase: 9 x 9, the paper's;
+    shoot: ball x, ball y, goal x, goal y)"""
+    interpolation: Interpolation = "multilinear"
+    """the state grid's interpolation of the contribution values: "multilinear" (the paper's, 2^n
+    vertices) or "simplex" (the n + 1 vertices of the Kuhn simplex holding the state)"""
     action_num: Tuple[int, int] = (5, 5)
     """representative torques per wheel (paper: 5 x 5 over [-1, 1]^2)"""
     alpha: float = 0.2
@@ -112,8 +148,9 @@ class Args:
     """step response: ball bearing (degrees, positive to the robot's left)"""
     batch_starts: int = 50
     """number of seeded starts for the statistics (ball step_distance away, bearings spread across the view)"""
-    batch_camera: Camera = "render"
-    """camera of the batch runs: "render" (the real pipeline) or "analytic" (faster)"""
+    batch_camera: Optional[Camera] = None
+    """camera of the batch runs: "render" (the real pipeline) or "analytic" (faster); None: the
+    task's (chase render, shoot analytic)"""
     bearing_fraction: float = 0.8
     """batch bearings are spread evenly over +-bearing_fraction x the widest bearing still in view at step_distance"""
     workers: int = 2
@@ -131,11 +168,16 @@ class Args:
     figures: bool = True
     """write figures 5-9; False skips the figure stage (``cvq study`` runs, unless ``--figures``)"""
 
+    def __post_init__(self) -> None:
+        for key, value in TASK_DEFAULTS.get(self.task, {}).items():
+            if getattr(self, key) is None:
+                setattr(self, key, value)
+
     @classmethod
     def quick(cls, **kw) -> "Args":
         """Small settings for tests and the notebook (``cvq reproduce --quick``): fewer frames of
-        collection, the analytic camera for the batch."""
-        base: Dict[str, Any] = dict(collect_frames=120_000, batch_starts=50, batch_camera="analytic")
+        collection, the analytic camera for the batch (``QUICK_DEFAULTS`` of the task)."""
+        base: Dict[str, Any] = dict(QUICK_DEFAULTS.get(kw.get("task", "chase"), {}))
         base.update(kw)
         return cls(**base)
 
@@ -169,6 +211,8 @@ def check_value(key: str, value: Any, hint: Any) -> None:
         return
     if get_origin(inner) is tuple:
         types = get_args(inner)
+        if len(types) == 2 and types[1] is Ellipsis:  # Tuple[T, ...]: any length >= 1
+            types = (types[0],) * (len(value) if isinstance(value, (tuple, list)) and value else 1)
         if not isinstance(value, (tuple, list)) or len(value) != len(types):
             raise TypeError(f"{key} takes {len(types)} values, got {value!r}")
         for v, ty in zip(value, types):
@@ -194,6 +238,10 @@ def check_fields(args: Args) -> None:
     the field."""
     for key, hint in field_types().items():
         check_value(key, getattr(args, key), hint)
+    axes = STATE_AXES[args.task]
+    if len(args.state_num) != axes:
+        raise TypeError(f"state_num takes {axes} values (the {args.task} task's {axes}-D state), got "
+                        f"{tuple(args.state_num)!r}")
     for key in COUNTS:
         value = getattr(args, key)
         if value is not None and value < 1:
@@ -206,6 +254,9 @@ def check_fields(args: Args) -> None:
         raise ValueError(f"anneal_halvings must be >= 0 (or None), got {args.anneal_halvings}")
     if not 0 <= args.collect_goal_starts <= 1:
         raise ValueError(f"collect_goal_starts must be a share in [0, 1], got {args.collect_goal_starts}")
+    for key in ("collect_ramp", "collect_revisit"):
+        if not 0 <= getattr(args, key) <= 1:
+            raise ValueError(f"{key} must be a share in [0, 1], got {getattr(args, key)}")
     if not 0 < args.bearing_fraction <= 1:
         raise ValueError(f"bearing_fraction must be in (0, 1], got {args.bearing_fraction}")
     if args.goal_tolerance is not None and not args.goal_tolerance > 0:

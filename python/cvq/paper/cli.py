@@ -53,6 +53,7 @@ _LOCAL_RAY = "<local>"
 
 
 def _add_study(sub) -> argparse.ArgumentParser:
+    from cvq.paper.args import TASKS
     from cvq.paper.study.settings import MAX_STUDY_SEEDS, settings_help
 
     s = sub.add_parser("study", help="the reproduction over many seeds and settings, with confidence intervals",
@@ -65,6 +66,8 @@ def _add_study(sub) -> argparse.ArgumentParser:
     s.add_argument("--seeds", required=True, metavar="SEEDS",
                    help="seeds to run: a range 0-19, a list 0,3,7 or both 0-9,20-29 (at most "
                         f"{MAX_STUDY_SEEDS})")
+    s.add_argument("--task", choices=TASKS, default="chase",
+                   help="the experiment: chase (the paper's, default) or shoot (cvq/BallShoot-v0, docs/shoot.md)")
     s.add_argument("--quick", action="store_true", help="the small settings of `cvq reproduce --quick`")
     s.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="a setting for every run, e.g. alpha=0.1 or state_num=11,11 (repeatable)")
@@ -109,7 +112,8 @@ def _run_study(args: argparse.Namespace) -> int:
     ray_address = None if args.ray in (None, _LOCAL_RAY) else args.ray
     try:
         st.check_out_name(args.out)
-        spec = st.Study.parse(args.seeds, quick=args.quick, sets=args.set, sweeps=args.sweep, figures=args.figures)
+        sets = ([f"task={args.task}"] if args.task != "chase" else []) + list(args.set)
+        spec = st.Study.parse(args.seeds, quick=args.quick, sets=sets, sweeps=args.sweep, figures=args.figures)
         if not args.connect_timeout > 0:
             raise st.StudyError(f"--connect-timeout must be > 0, got {args.connect_timeout}")
         t0 = time.perf_counter()
@@ -142,6 +146,7 @@ def _run_study(args: argparse.Namespace) -> int:
 
 def _build() -> "tuple[argparse.ArgumentParser, argparse.ArgumentParser]":
     from cvq import __version__
+    from cvq.paper.args import TASKS
     from cvq.paper.study.settings import REPRODUCE_FIELDS, settings_help
 
     p = _Parser(prog="cvq", description="Continuous Valued Q-learning (Takahashi, Takeda and Asada 1999).")
@@ -159,6 +164,9 @@ def _build() -> "tuple[argparse.ArgumentParser, argparse.ArgumentParser]":
                         "staging folder beside it and moves its files in once it has finished")
     r.add_argument("--overwrite", action="store_true",
                    help="replace the files of another run in DIR (refused without it)")
+    r.add_argument("--task", choices=TASKS, default="chase",
+                   help="the experiment: chase (the paper's section 4, default) or shoot (shooting the ball "
+                        "into a goal on cvq/BallShoot-v0, docs/shoot.md)")
     r.add_argument("--seed", type=_seed, default=0, metavar="N", help="seed of everything (default: 0)")
     r.add_argument("--quick", action="store_true",
                    help="small settings: fewer frames of collection, the analytic camera for the batch")
@@ -192,7 +200,7 @@ def _reproduce_args(args: argparse.Namespace, Args):
     """The Args of ``cvq reproduce``: its options, then the --set settings (on top of --quick)."""
     from cvq.paper.study.settings import REPRODUCE_FIELDS, parse_settings
 
-    kw = {"out": args.out, "seed": args.seed, "progress": not args.no_progress,
+    kw = {"out": args.out, "seed": args.seed, "task": args.task, "progress": not args.no_progress,
           **parse_settings(args.set, REPRODUCE_FIELDS, "reproduce")}
     if args.workers is not None:
         kw["workers"] = args.workers

@@ -213,11 +213,13 @@ def _load_agent(path: str):
 def evaluate_batch(agent_path: Path, starts: List[Dict[str, Any]], *, camera: str,
                    goal_tolerance: Optional[float], frames: int, workers: int = 1,
                    progress: bool = True, desc: str = "batch",
-                   load_policy: Callable[[str], Any] = _load_agent) -> List[Dict[str, Any]]:
+                   load_policy: Callable[[str], Any] = _load_agent,
+                   worker: Callable[[Any], List[Dict[str, Any]]] = _batch_worker) -> List[Dict[str, Any]]:
     """Run every start with the saved policy at ``agent_path`` (read by ``load_policy``, a
     picklable function; default ``cvq.Agent.load``); the result order is that of ``starts``
     whatever ``workers`` is (each start is seeded on its own, so the numbers do not depend on
-    it)."""
+    it). ``worker`` runs one chunk of starts, ``(load_policy, source, starts, camera,
+    goal_tolerance, frames) -> stats`` (a picklable function; default: BallChase's runs)."""
     chunk = 5
     jobs = [(load_policy, str(agent_path), starts[i:i + chunk], camera, goal_tolerance, frames)
             for i in range(0, len(starts), chunk)]
@@ -230,13 +232,13 @@ def evaluate_batch(agent_path: Path, starts: List[Dict[str, Any]], *, camera: st
         if workers > 1 and len(jobs) > 1:
             ctx = mp.get_context("spawn")
             with ctx.Pool(min(workers, len(jobs))) as pool:
-                for r in pool.imap(_batch_worker, jobs):
+                for r in pool.imap(worker, jobs):
                     results.extend(r)
                     if bar is not None:
                         bar.update(len(r))
         else:
             for job in jobs:
-                r = _batch_worker(job)
+                r = worker(job)
                 results.extend(r)
                 if bar is not None:
                     bar.update(len(r))

@@ -52,7 +52,7 @@ from cvq.paper.args import COLLECT_GOAL_MODES, Args, check_fields
 from cvq.paper.provenance import provenance, reproduce_command
 from cvq.paper.evaluation import (evaluate_batch, fps_of, goal_tolerance_of, make_env, run_policy, run_stats,
                                   start_list, summarize, widest_bearing)
-from cvq.paper.metrics import (TASK_FLAGS, dataset_metrics, format_table, goal_vertex_report, method_metrics,
+from cvq.paper.metrics import (TABLE_ROWS, TASK_FLAGS, dataset_metrics, format_table, goal_vertex_report, method_metrics,
                                refine_report, replay_summary, task_stats)
 
 __all__ = ["Args", "Setup", "Run", "check", "run", "collect_data", "train_agents", "step_responses",
@@ -75,12 +75,12 @@ class Setup:
 
     observation_space: Any
     action_space: Any
-    goal_tolerance: float
-    """the env's goal tolerance (px)"""
+    goal_tolerance: Optional[float]
+    """the env's goal tolerance (px; None for the shoot task, which has none)"""
     eval_frames: int
     """frames of every evaluation run"""
-    max_bearing: float
-    """widest bearing (deg) at which a ball step_distance away is still in view"""
+    max_bearing: Optional[float]
+    """widest bearing (deg) at which a ball step_distance away is still in view (None: shoot)"""
     fps: float
     """the env's frames per second (its ``render_fps``): every time in seconds is frames / fps"""
 
@@ -147,8 +147,13 @@ def check(args: Args) -> None:
     checks the start distances), the step and figure-9 distances as the env's reset checks them,
     an agent built on the settings' grids with its learner (alpha, gamma) and time to update
     (timeout, hysteresis), and the refinement settings as :func:`cvq.refinement.refine` checks
-    them. Raises TypeError / ValueError naming the setting; nothing is written."""
+    them. Raises TypeError / ValueError naming the setting; nothing is written. The shoot task's
+    checks are :func:`cvq.paper.shoot.check`'s."""
     check_fields(args)
+    if args.task == "shoot":
+        from cvq.paper import shoot
+
+        return shoot.check(args)
     try:
         collection_spec(args)
     except (TypeError, ValueError) as e:
@@ -187,7 +192,8 @@ def make_agent(spaces_of, method: str, args: Args) -> Agent:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     return Agent(spaces_of.observation_space, spaces_of.action_space, state_num=args.state_num,
                  action_num=args.action_num, method="cvq" if method == "cvq_annealed" else method,
-                 alpha=args.alpha, gamma=args.gamma, seed=args.seed, timing=timing_spec(args))
+                 alpha=args.alpha, gamma=args.gamma, seed=args.seed, timing=timing_spec(args),
+                 interpolation=args.interpolation)
 
 
 def train(agent: Agent, data: Dataset, args: Args, enhanced: bool = False) -> Dict[str, Any]:
@@ -224,21 +230,33 @@ def _need(run: Run, *names: str) -> None:
                            f"{', '.join(dict.fromkeys(stage[n] for n in missing))} first")
 
 
+def explore(run: Run, env: Any, collection: Any, info_flags: Sequence[str], message: str) -> Dataset:
+    """The random exploration of ``env`` as ``collection`` says, on the grids and the time to
+    update of the run's agents (every task's stage 1; ``message`` is its progress line)."""
+    args = run.args
+    probe = make_agent(env, "cvq", args)
+    _log(message, run.quiet)
+    return collect(env, args.collect_frames, seed=args.seed, state_grid=probe.state_grid, timing=probe.timing_spec,
+                   progress=args.progress, collection=collection, action_grid=probe.action_grid,
+                   info_flags=info_flags)
+
+
 # ----------------------------------------------------------------------------------------
 # the stages
 # ----------------------------------------------------------------------------------------
 def collect_data(run: Run) -> Dataset:
     """Stage 1: random exploration held until each update time; writes ``dataset.npz``; sets
-    ``run.data`` and ``run.setup``."""
+    ``run.data`` and ``run.setup``. The shoot task's: :func:`cvq.paper.shoot.collect_data`."""
     args = run.args
+    if args.task == "shoot":
+        from cvq.paper import shoot
+
+        return shoot.collect_data(run)
     env = collection_env(args)
     try:
-        probe = make_agent(env, "cvq", args)
-        _log(f"[1/6] collecting {args.collect_frames} frames of random exploration "
-             f"({args.collect_camera} camera, goal {args.collect_goal}, {args.explore} actions) ...", run.quiet)
-        data = collect(env, args.collect_frames, seed=args.seed, state_grid=probe.state_grid,
-                       timing=probe.timing_spec, progress=args.progress, collection=collection_spec(args),
-                       action_grid=probe.action_grid, info_flags=TASK_FLAGS)
+        data = explore(run, env, collection_spec(args), TASK_FLAGS,
+                       f"[1/6] collecting {args.collect_frames} frames of random exploration ({args.collect_camera} "
+                       f"camera, goal {args.collect_goal}, {args.explore} actions) ...")
         frames = args.eval_frames if args.eval_frames is not None else env.spec.max_episode_steps
         run.setup = Setup(env.observation_space, env.action_space, goal_tolerance_of(env), int(frames),
                           widest_bearing(env, args.step_distance), fps_of(env))
@@ -289,7 +307,12 @@ def step_responses(run: Run) -> Dict[str, Dict[str, Any]]:
 
 def batch_runs(run: Run, methods: Optional[Sequence[str]] = None) -> Dict[str, List[Dict[str, Any]]]:
     """Stage 4: the seeded starts for every method's saved agent (``methods``: default, the
-    run's agents); sets ``run.starts`` and ``run.per_start`` (returned)."""
+    run's agents); sets ``run.starts`` and ``run.per_start`` (returned). The shoot task's:
+    :func:`cvq.paper.shoot.evaluate`, every learner and the random baseline."""
+    if run.args.task == "shoot":
+        from cvq.paper import shoot
+
+        return shoot.evaluate(run)
     _need(run, "setup")
     args, setup = run.args, run.setup
     methods = tuple(run.agents) if methods is None else tuple(methods)
@@ -341,7 +364,12 @@ def chase_figure(args: Args, agent: Agent, setup: Setup, out: Path) -> Dict[str,
 
 
 def make_figures(run: Run) -> Dict[str, Path]:
-    """Stage 5: figures 5-9 as PNG files in ``run.out``; adds them to ``run.figures``."""
+    """Stage 5: figures 5-9 as PNG files in ``run.out``; adds them to ``run.figures``. The shoot
+    task's: :func:`cvq.paper.shoot.make_figures`."""
+    if run.args.task == "shoot":
+        from cvq.paper import shoot
+
+        return shoot.make_figures(run)
     _need(run, "data", "setup", "agents", "step")
     _log("[5/6] figures ...", run.quiet)
     cvq = run.agents["cvq"]
@@ -366,7 +394,11 @@ def fig9_run(args: Args, agent: Agent, setup: Setup) -> Dict[str, Any]:
 
 def write_metrics(run: Run) -> Dict[str, Any]:
     """Stage 6: ``metrics.json``, ``batch_runs.json`` and ``metrics.txt`` (the printed table);
-    sets ``run.metrics`` (returned)."""
+    sets ``run.metrics`` (returned). The shoot task's: :func:`cvq.paper.shoot.write_metrics`."""
+    if run.args.task == "shoot":
+        from cvq.paper import shoot
+
+        return shoot.write_metrics(run)
     _need(run, "data", "setup", "agents", "step", "per_start")
     args, setup = run.args, run.setup
     metrics: Dict[str, Any] = {m: method_metrics(a, run.per_start[m], run.step[m], setup.fps)
@@ -374,14 +406,21 @@ def write_metrics(run: Run) -> Dict[str, Any]:
     metrics["dataset"] = dataset_metrics(run.data, run.agents["cvq"])
     metrics["config"] = {**asdict(replace(args, eval_frames=setup.eval_frames)),
                          "goal_tolerance_px": setup.goal_tolerance, "max_view_bearing_deg": setup.max_bearing}
+    return save_metrics(run, metrics)
+
+
+def save_metrics(run: Run, metrics: Dict[str, Any], rows: Sequence[Tuple[str, str]] = TABLE_ROWS) -> Dict[str, Any]:
+    """``metrics`` with the run's times, figures and provenance, written to ``metrics.json``, the
+    starts' statistics to ``batch_runs.json`` and the table of ``rows`` to ``metrics.txt`` (and
+    printed); sets ``run.metrics`` (returned). Every task's last stage."""
     metrics["runtime_s"] = {k: round(v, 2) for k, v in run.times.items()}
     metrics["figures"] = {k: Path(v).name for k, v in run.figures.items()}
-    metrics["provenance"] = run.provenance or provenance(reproduce_command(args))
+    metrics["provenance"] = run.provenance or provenance(reproduce_command(run.args))
     with open(run.out / "metrics.json", "w") as f:
         json.dump(metrics, f, indent=2)
     with open(run.out / "batch_runs.json", "w") as f:
         json.dump({"starts": run.starts, **run.per_start}, f, indent=1)
-    table = format_table(metrics)
+    table = format_table(metrics, rows)
     (run.out / "metrics.txt").write_text(table + "\n")
     if not run.quiet:
         print("\n" + table, flush=True)
@@ -405,6 +444,8 @@ def run(args: Args, quiet: bool = False, overwrite: bool = False) -> Dict[str, A
         r = Run(args, staging, quiet)
         stages = [("collect", collect_data), ("train", train_agents), ("step_response", step_responses),
                   ("batch", batch_runs), ("figures", make_figures if args.figures else None)]
+        if args.task == "shoot":  # no step response: its evaluation is the batch over difficulties
+            stages.pop(2)
         for name, stage in stages:
             clock = time.perf_counter()
             if stage is not None:

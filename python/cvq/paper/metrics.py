@@ -2,7 +2,7 @@
 goal vertex, refinement, step response), the data set, and the printed table."""
 from __future__ import annotations
 
-from typing import Any, Dict, List, Tuple
+from typing import Any, Dict, List, Sequence, Tuple
 
 import numpy as np
 
@@ -78,11 +78,14 @@ def dataset_metrics(data: Dataset, agent: Agent) -> Dict[str, Any]:
             "fire_reasons": data.meta["fire_reasons"], "path": "dataset.npz"}
 
 
-def format_table(metrics: Dict[str, Any]) -> str:
-    """The printed table: one column per method present in ``metrics``."""
+#: the rows of the paper task's printed table: (metric, format)
+TABLE_ROWS = (("success_rate", "{:.0%}"), ("settling_rate", "{:.0%}"), ("ball_lost_rate", "{:.0%}"),
+              ("time_to_goal_s", "{:.2f}"), ("final_error_px", "{:.1f}"), ("jerk", "{:.4f}"), ("sweeps", "{:d}"))
+
+
+def format_table(metrics: Dict[str, Any], rows: Sequence[Tuple[str, str]] = TABLE_ROWS) -> str:
+    """The printed table: one column per method present in ``metrics``, one row per metric of ``rows``."""
     methods = [m for m in metrics if isinstance(metrics[m], dict) and "success_rate" in metrics[m]]
-    rows = [("success_rate", "{:.0%}"), ("settling_rate", "{:.0%}"), ("ball_lost_rate", "{:.0%}"),
-            ("time_to_goal_s", "{:.2f}"), ("final_error_px", "{:.1f}"), ("jerk", "{:.4f}"), ("sweeps", "{:d}")]
     width = 16 + 14 * len(methods)
     lines = [f"{'metric':<16}" + "".join(f"{m:>14}" for m in methods), "-" * width]
     for key, fmt in rows:

@@ -19,7 +19,7 @@ __all__ = ["LIBRARIES", "provenance", "git_commit", "versions", "machine", "repr
 LIBRARIES = ("cvq", "numpy", "gymnasium", "pybullet")
 
 #: fields of Args that say where and how a run works, not what it computes
-_NOT_RESULTS = ("out", "seed", "workers", "progress", "figures")
+_NOT_RESULTS = ("out", "seed", "workers", "progress", "figures", "task")
 
 
 def provenance(command: Optional[str]) -> Dict[str, Any]:
@@ -82,10 +82,12 @@ def reproduce_command(config: Any) -> str:
     from cvq.paper.args import Args
 
     cfg = dataclasses.asdict(config) if isinstance(config, Args) else dict(config)
-    full, quick = _changed(cfg, dataclasses.asdict(Args())), _changed(cfg, dataclasses.asdict(Args.quick()))
+    task = cfg.get("task", "chase")
+    full = _changed(cfg, dataclasses.asdict(Args(task=task)))
+    quick = _changed(cfg, dataclasses.asdict(Args.quick(task=task)))
     sets = quick if len(quick) < len(full) else full
-    return " ".join(["cvq reproduce", f"--seed {cfg.get('seed', 0)}"] + (["--quick"] if sets is quick else [])
-                    + sets)
+    return " ".join(["cvq reproduce"] + ([f"--task {task}"] if task != "chase" else [])
+                    + [f"--seed {cfg.get('seed', 0)}"] + (["--quick"] if sets is quick else []) + sets)
 
 
 def seed_ranges(seeds: Sequence[int]) -> str:
@@ -106,7 +108,10 @@ def study_command(described: Mapping[str, Any]) -> str:
     words = ["cvq study", f"--seeds {seed_ranges(described['seeds'])}"]
     if described.get("quick"):
         words.append("--quick")
-    words += [f"--set {k}={_value(v)}" for k, v in described.get("set", {}).items()]
+    task = described.get("set", {}).get("task", "chase")
+    if task != "chase":
+        words.append(f"--task {task}")
+    words += [f"--set {k}={_value(v)}" for k, v in described.get("set", {}).items() if k != "task"]
     for k, values in described.get("sweep", {}).items():
         tuples = any(isinstance(v, (list, tuple)) for v in values)
         text = ",".join(f"({_value(v)})" if tuples else _value(v) for v in values)

@@ -29,7 +29,7 @@ __all__ = ["DEFAULT_OUT", "DEFAULT_METRICS", "DEFAULT_STUDIES", "DEFAULT_BENCHES
 
 DEFAULT_OUT = Path("docs/results.md")
 DEFAULT_METRICS = Path("docs/metrics.json")
-DEFAULT_STUDIES = (Path("docs/study.json"),)
+DEFAULT_STUDIES = (Path("docs/study.json"), Path("docs/shoot_study.json"))
 DEFAULT_BENCHES = (Path("docs/peers.json"), Path("docs/classic.json"))
 
 #: metric -> (column title, format); the reproduction's and the study's rows, in this order
@@ -37,6 +37,11 @@ METRIC_COLUMNS: Dict[str, Tuple[str, str]] = {
     "success_rate": ("success", "{:.0%}"), "settling_rate": ("settling", "{:.0%}"),
     "ball_lost_rate": ("ball lost", "{:.0%}"), "time_to_goal_s": ("time to goal (s)", "{:.2f}"),
     "final_error_px": ("final error (px)", "{:.2f}"), "jerk": ("jerk", "{:.2e}"), "sweeps": ("sweeps", "{:.0f}")}
+#: the shoot task's columns (docs/shoot.md)
+SHOOT_COLUMNS: Dict[str, Tuple[str, str]] = {
+    "success_rate": ("success", "{:.0%}"), "success_hard_rate": ("success, difficulty 0.8-1", "{:.0%}"),
+    "out_of_field_rate": ("ball out of field", "{:.0%}"), "time_to_goal_s": ("time to score (s)", "{:.2f}"),
+    "jerk": ("jerk", "{:.2e}"), "sweeps": ("sweeps", "{:.0f}")}
 
 
 _CAMERAS = {"render": "rendered", "analytic": "analytic"}
@@ -117,14 +122,17 @@ def study_section(study: Dict[str, Any], source: str) -> List[str]:
     """A study (``study.json``): per group, one row per method, mean ± t half-width over seeds."""
     described = study.get("study", {})
     seeds = described.get("seeds", [])
-    lines = [f"## A study over {len(seeds)} seeds (`{source}`, status {study.get('status', '?')})", ""]
+    shoot = described.get("set", {}).get("task") == "shoot"
+    columns = SHOOT_COLUMNS if shoot else METRIC_COLUMNS
+    title = "The shoot task (docs/shoot.md): a study" if shoot else "A study"
+    lines = [f"## {title} over {len(seeds)} seeds (`{source}`, status {study.get('status', '?')})", ""]
     for g in study.get("groups", []):
         methods = renamed_methods(g.get("methods", {}))
         failed = f", {len(g['failed_seeds'])} failed" if g.get("failed_seeds") else ""
         lines += [f"**{g['label'] or 'default settings'}**: {len(g.get('seeds', []))} seeds{failed}", ""]
-        keys = [k for k in METRIC_COLUMNS if k in STUDY_METRICS]
-        head = ["method"] + [METRIC_COLUMNS[k][0] for k in keys]
-        rows = [[m] + [plus_minus(methods[m][k]["values"], METRIC_COLUMNS[k][1]) if k in methods[m] else "n/a"
+        keys = [k for k in columns if k in STUDY_METRICS]
+        head = ["method"] + [columns[k][0] for k in keys]
+        rows = [[m] + [plus_minus(methods[m][k]["values"], columns[k][1]) if k in methods[m] else "n/a"
                        for k in keys] for m in methods]
         lines += _table(head, rows) + [""]
     fallback = study_command(described) if described else None

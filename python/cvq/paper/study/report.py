@@ -6,11 +6,14 @@ from typing import Any, Dict, List, Optional, Sequence, Union
 
 from cvq.paper.study.stats import STUDY_METRICS
 
-__all__ = ["FIGURE_METRICS", "format_table", "format_markdown", "plot_study"]
+__all__ = ["FIGURE_METRICS", "SHOOT_FIGURE_METRICS", "figure_metrics", "format_table", "format_markdown", "plot_study"]
 
 FIGURE_METRICS = ("success_rate", "final_error_px", "jerk", "ball_lost_rate")
+#: the shoot task's figure panels (it has no final error and no ball lost)
+SHOOT_FIGURE_METRICS = ("success_rate", "success_hard_rate", "jerk", "out_of_field_rate")
 
-_FORMATS = {"success_rate": "{:.0%}", "ball_lost_rate": "{:.0%}", "final_error_px": "{:.1f}",
+_FORMATS = {"success_rate": "{:.0%}", "ball_lost_rate": "{:.0%}", "success_hard_rate": "{:.0%}",
+            "out_of_field_rate": "{:.0%}", "final_error_px": "{:.1f}",
             "jerk": "{:.2e}", "time_to_goal_s": "{:.2f}", "sweeps": "{:.1f}"}
 
 
@@ -28,6 +31,8 @@ def format_table(result: Dict[str, Any]) -> str:
         lines += [f"{title}: {len(g['seeds'])} seeds{failed}", head, "-" * len(head)]
         for method, metrics in g["methods"].items():
             for key, s in metrics.items():
+                if s["n"] == 0 and all(v is None for v in s["values"]):  # another task's metric
+                    continue
                 ci = "n/a" if s["ci95"] is None else f"[{_cell(key, s['ci95'][0])}, {_cell(key, s['ci95'][1])}]"
                 lines.append(f"{method:<14}{key:<16}{_cell(key, s['mean']):>10}{_cell(key, s['std']):>10}"
                              f"{ci:>22}{_cell(key, s['min']):>10}{_cell(key, s['max']):>10}{s['n']:>4}")
@@ -35,9 +40,16 @@ def format_table(result: Dict[str, Any]) -> str:
     return "\n".join(lines).rstrip()
 
 
-def format_markdown(result: Dict[str, Any], metrics: Sequence[str] = FIGURE_METRICS) -> str:
+def figure_metrics(result: Dict[str, Any]) -> Sequence[str]:
+    """The metrics of the study's task that the figure and the Markdown tables show."""
+    shoot = result.get("study", {}).get("set", {}).get("task") == "shoot"
+    return SHOOT_FIGURE_METRICS if shoot else FIGURE_METRICS
+
+
+def format_markdown(result: Dict[str, Any], metrics: Optional[Sequence[str]] = None) -> str:
     """The aggregated results as Markdown tables (a README's): one row per metric, one column per
     method, each cell ``mean [95% CI]``, one table per group."""
+    metrics = figure_metrics(result) if metrics is None else metrics
     blocks = []
     for g in result["groups"]:
         methods = list(g["methods"])
@@ -69,7 +81,7 @@ def plot_study(result: Dict[str, Any], path: Union[str, Path]) -> Path:
     width = len(methods) + 1
     panel_w = max(3.2, 0.5 * len(groups) * width)
     fig, axes = plots.subplots(2, 2, figsize=(2 * panel_w, 7.4 + 0.4 * bool(groups[0]["label"])))
-    for ax, key in zip(axes.ravel(), FIGURE_METRICS):
+    for ax, key in zip(axes.ravel(), figure_metrics(result)):
         for gi, g in enumerate(groups):
             for mi, m in enumerate(methods):
                 if m in g["methods"]:

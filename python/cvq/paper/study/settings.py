@@ -21,7 +21,8 @@ class StudyError(ValueError):
 RUN_FIELDS = {"seed": "--seeds", "out": "--out", "workers": "--workers (the study's, one process per run)",
               "progress": "the study's progress bar", "figures": "--figures"}
 """Args fields the study sets for every run, not settable with --set/--sweep (who owns each)."""
-REPRODUCE_FIELDS = {"seed": "--seed", "out": "--out", "workers": "--workers", "progress": "--no-progress"}
+REPRODUCE_FIELDS = {"seed": "--seed", "out": "--out", "workers": "--workers", "progress": "--no-progress",
+                    "task": "--task"}
 """Args fields ``cvq reproduce`` sets with its own options."""
 
 
@@ -149,7 +150,8 @@ def _top_level_split(text: str) -> List[str]:
 def _tuple_arity(hint: Any) -> int:
     hint = strip_optional(hint)[0]
     if get_origin(hint) is tuple:
-        return len(get_args(hint))
+        types = get_args(hint)
+        return 2 if len(types) == 2 and types[1] is Ellipsis else len(types)
     return 0
 
 
@@ -163,6 +165,8 @@ def coerce(key: str, text: str, hint: Any, where: str = "") -> Any:
     if get_origin(inner) is tuple:
         items = [t for t in _top_level_split(text.strip("()[] ")) if t]
         types = get_args(inner)
+        if len(types) == 2 and types[1] is Ellipsis:  # Tuple[T, ...]: as many as given
+            types = (types[0],) * max(len(items), 1)
         if len(items) != len(types):
             raise StudyError(f"{where}: {key} takes {len(types)} values such as "
                              f"{key}={','.join(['1'] * len(types))}, got {text!r}")

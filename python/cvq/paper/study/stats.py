@@ -9,8 +9,10 @@ __all__ = ["STUDY_METRICS", "t_quantile", "mean_interval", "aggregate_runs", "me
 
 STUDY_METRICS: Dict[str, Tuple[float, float]] = {
     "success_rate": (0.0, 1.0), "final_error_px": (0.0, math.inf), "jerk": (0.0, math.inf),
-    "ball_lost_rate": (0.0, 1.0), "time_to_goal_s": (0.0, math.inf), "sweeps": (0.0, math.inf)}
-"""Metrics aggregated for every method, with the range their interval is clipped to."""
+    "ball_lost_rate": (0.0, 1.0), "time_to_goal_s": (0.0, math.inf), "sweeps": (0.0, math.inf),
+    "success_hard_rate": (0.0, 1.0), "out_of_field_rate": (0.0, 1.0)}
+"""Metrics aggregated for every method, with the range their interval is clipped to (the last two
+are the shoot task's, docs/shoot.md; a run without a metric has None for it)."""
 
 
 def _betainc(a: float, b: float, x: float, xc: float) -> float:
