@@ -85,11 +85,14 @@ from cvq.paper.experiment import Args, batch_starts, fps_of, run_policy, run_sta
 
 from _common import (Clock, TimedEnv, cell, eval_episodes, load_results, sb3_checkpoints,  # noqa: E402
                      write_bench_json, write_result)
+from peers_shoot import BALLSHOOT, SHOOT_COLUMNS, SHOOT_FRAMES, ballshoot_train_env, eval_ballshoot  # noqa: E402
 
 BALLCHASE = "cvq/BallChase-v0"
 PENDULUM = "Pendulum-v1"
 MOUNTAINCAR = "MountainCarContinuous-v0"
-TASKS_ORDER = (BALLCHASE, PENDULUM, MOUNTAINCAR)
+TASKS_ORDER = (BALLCHASE, PENDULUM, MOUNTAINCAR, BALLSHOOT)
+#: ``--task shoot``: BallShoot-v0 alone (bench/peers_shoot.py)
+TASK_NAMES = {"shoot": BALLSHOOT}
 CHECKPOINTS = (25_000, 100_000, 400_000)
 SEEDS = (0, 1, 2)
 
@@ -164,6 +167,9 @@ TASKS: Dict[str, Task] = {
     MOUNTAINCAR: Task(MOUNTAINCAR, "mountaincar", lambda: gym.make(MOUNTAINCAR),
                       lambda p, seed: eval_episodes(MOUNTAINCAR, p), ("success_rate",),
                       (("success_rate", "{:.0%}"), ("mean_return", "{:.1f}"))),
+    BALLSHOOT: Task(BALLSHOOT, "ballshoot", ballshoot_train_env,
+                    lambda p, seed: eval_ballshoot(_Actor(p), seed), ("success_rate", "success_hard_rate"),
+                    SHOOT_COLUMNS),
 }
 
 
@@ -192,6 +198,8 @@ class CvqMethod:
     tasks: Optional[Tuple[str, ...]] = None
     source: str = "the paper's settings (a priori)"
     family: str = "cvq"
+    #: the shoot task's cvq learners are the pipeline's (cvq reproduce --task shoot)
+    skip_tasks: Tuple[str, ...] = (BALLSHOOT,)
 
 
 _ZOO = "rl-baselines3-zoo hyperparams/{}.yml (DLR-RM, commit {}), Pendulum-v1"
@@ -217,13 +225,15 @@ PLANS: Dict[str, List[Tuple[str, Optional[Tuple[str, ...]], int, Optional[Tuple[
     "default": [
         ("cvq", None, 400_000, None), ("tabular", None, 400_000, None), ("cvq_refined", None, 400_000, None),
         ("sac", (BALLCHASE,), 25_000, (0,)),
-        ("ppo", None, 100_000, None), ("ppo_zoo", None, 100_000, None),
+        ("ppo", TASKS_ORDER[:3], 100_000, None), ("ppo_zoo", None, 100_000, None),
         # one SAC seed on every task first, then the other seeds
         ("sac_zoo", None, 25_000, (0,)), ("sac", (MOUNTAINCAR,), 25_000, (0,)),
         ("sac", (BALLCHASE,), 25_000, (1,)), ("sac", (PENDULUM,), 25_000, (0,)),
         ("sac", (BALLCHASE,), 25_000, (2,)), ("sac_zoo", None, 25_000, (1, 2)),
         ("sac", (MOUNTAINCAR, PENDULUM), 25_000, (1, 2)),
         ("sac", (BALLCHASE,), 100_000, (0,)),
+        # the shoot task at the pipeline's frames, seed 0 (bench/peers_shoot.py)
+        ("sac", (BALLSHOOT,), SHOOT_FRAMES, (0,)),
     ],
     "full": [(m, None, 400_000, None) for m in ("cvq", "tabular", "cvq_refined", "ppo", "ppo_zoo", "sac_zoo", "sac")],
 }
@@ -232,8 +242,8 @@ _COST_MS = {"sac": 11.0, "sac_zoo": 11.0, "ppo": 0.6, "ppo_zoo": 0.6, "cvq": 0.2
 
 
 def method_applies(name: str, task: str) -> bool:
-    tasks = METHODS[name].tasks
-    return tasks is None or task in tasks
+    spec = METHODS[name]
+    return (spec.tasks is None or task in spec.tasks) and task not in getattr(spec, "skip_tasks", ())
 
 
 # ----------------------------------------------------------------------------------------
@@ -310,7 +320,8 @@ def run_sb3(out: Path, task: str, method: str, seed: int, checkpoints: Sequence[
     spec: Sb3Method = METHODS[method]
     t = TASKS[task]
     clock = Clock()
-    venv = make_vec_env(lambda: TimedEnv(t.make_train_env(), clock), n_envs=spec.n_envs, seed=seed)
+    make = (lambda: ballshoot_train_env(seed)) if task == BALLSHOOT else t.make_train_env
+    venv = make_vec_env(lambda: TimedEnv(make(), clock), n_envs=spec.n_envs, seed=seed)
     model = getattr(sb3, spec.algo)("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **spec.kwargs)
 
     def on_checkpoint(model, frames: int, elapsed: float, learned: int) -> float:
@@ -495,7 +506,10 @@ def report(out: Path, figure: Optional[Path] = None) -> str:
 def main(argv: Optional[Sequence[str]] = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/peers", help="folder for runs/*.json, peers.md, peers.png")
-    ap.add_argument("--tasks", default=",".join(TASKS_ORDER))
+    ap.add_argument("--tasks", default=",".join(TASKS_ORDER[:3]))
+    ap.add_argument("--task", choices=sorted(TASK_NAMES), default=None,
+                    help="one named task instead of --tasks: shoot (cvq/BallShoot-v0 at the frames of "
+                         "cvq reproduce --task shoot, SAC only; see bench/peers_shoot.py)")
     ap.add_argument("--methods", default=",".join(METHODS))
     ap.add_argument("--seeds", default=",".join(map(str, SEEDS)))
     ap.add_argument("--checkpoints", default=",".join(map(str, CHECKPOINTS)), help="frame budgets")
@@ -509,7 +523,7 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     a = ap.parse_args(argv)
     out = Path(a.out)
     if not a.report:
-        tasks = [s for s in a.tasks.split(",") if s]
+        tasks = [TASK_NAMES[a.task]] if a.task else [s for s in a.tasks.split(",") if s]
         methods = [s for s in a.methods.split(",") if s]
         for name, known in (("task", TASKS), ("method", METHODS)):
             unknown = [x for x in (tasks if name == "task" else methods) if x not in known]
