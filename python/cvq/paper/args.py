@@ -38,8 +38,8 @@ RECOMMENDED = BallChaseCollection()
 SHOOT_RECOMMENDED = BallShootCollection()
 #: the fields whose default (None in :class:`Args`) depends on the task
 TASK_DEFAULTS: Dict[str, Dict[str, Any]] = {
-    "chase": dict(state_num=(9, 9), collect_frames=400_000, batch_camera="render"),
-    "shoot": dict(state_num=(7, 5, 7, 5), collect_frames=400_000, batch_camera="analytic"),
+    "chase": dict(state_num=(9, 9), action_num=(5, 5), collect_frames=400_000, batch_camera="render"),
+    "shoot": dict(state_num=(7, 5, 7, 5), action_num=(3, 3), collect_frames=400_000, batch_camera="analytic"),
 }
 #: the state's dimension per task: the ball's centroid; the ball's and the goal's centroids
 STATE_AXES: Dict[str, int] = {"chase": 2, "shoot": 4}
@@ -108,8 +108,9 @@ class Args:
     interpolation: Interpolation = "multilinear"
     """the state grid's interpolation of the contribution values: "multilinear" (the paper's, 2^n
     vertices) or "simplex" (the n + 1 vertices of the Kuhn simplex holding the state)"""
-    action_num: Tuple[int, int] = (5, 5)
-    """representative torques per wheel (paper: 5 x 5 over [-1, 1]^2)"""
+    action_num: Optional[Tuple[int, int]] = None
+    """representative torques per wheel; None: the task's (chase: 5 x 5 over [-1, 1]^2, the paper's;
+    shoot: 3 x 3)"""
     alpha: float = 0.2
     """learning rate (paper: 0.2, constant)"""
     gamma: float = 0.9
