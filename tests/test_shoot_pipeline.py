@@ -170,3 +170,17 @@ def test_learned_policy_scores_more_than_random_from_easy_starts(quick_shoot):
     finally:
         env.close()
     assert learned > random, (learned, random)
+
+
+def test_results_page_has_the_shoot_study_table():
+    from cvq.paper.results import study_section
+    from cvq.paper.study.stats import aggregate_runs
+
+    runs = [{"metrics": {"cvq": {"success_rate": 0.5 + 0.1 * k, "success_hard_rate": 0.1 * k,
+                                 "out_of_field_rate": 0.2, "time_to_goal_s": 3.0, "jerk": 0.01, "sweeps": 10}}}
+            for k in range(3)]
+    study = {"study": {"seeds": [0, 1, 2], "set": {"task": "shoot"}}, "status": "complete",
+             "groups": [{"label": "", "seeds": [0, 1, 2], "failed_seeds": [], "methods": aggregate_runs(runs)}]}
+    text = "\n".join(study_section(study, "docs/shoot_study.json"))
+    assert "The shoot task" in text and "success, difficulty 0.8-1" in text and "60% ± " in text
+    assert "final error" not in text and "cvq study --seeds 0-2 --task shoot" in text
