@@ -3,7 +3,9 @@
 ``args`` (the run's settings and their checks), ``experiment`` (the reproduction in named
 stages, passing one ``Run``), ``evaluation`` (the step-response protocol), ``metrics`` (what
 ``metrics.json`` says), ``plots`` (figures 5-9), ``study`` (many seeds and settings),
-``provenance`` (the command, commit, versions and machine a result keeps), ``results``
+``provenance`` (the command, commit, versions and machine a result keeps), ``shoot``,
+``shoot_eval`` and ``shoot_plots`` (the shooting experiment on cvq/BallShoot-v0, ``--task shoot``:
+docs/shoot.md), ``results``
 (``docs/results.md`` from the JSON files) and ``cli`` (``cvq reproduce``, ``cvq study``). The library (``cvq.Agent``, ``cvq.data``, the learners)
 knows nothing of it.
 """

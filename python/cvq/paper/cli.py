@@ -156,7 +156,8 @@ def _build() -> "tuple[argparse.ArgumentParser, argparse.ArgumentParser]":
                        formatter_class=argparse.RawDescriptionHelpFormatter,
                        description="Collect random experience on cvq/BallChase-v0, train continuous valued\n"
                                    "and standard Q-learning on it, compare their step responses and write\n"
-                                   "figures 5-9, metrics.json and the data set to --out.",
+                                   "figures 5-9, metrics.json and the data set to --out. --task shoot runs the\n"
+                                   "shooting experiment on cvq/BallShoot-v0 instead (docs/shoot.md).",
                        epilog="settings (the fields of cvq.paper.experiment.Args):\n"
                               + settings_help(REPRODUCE_FIELDS))
     r.add_argument("--out", default="runs/reproduce", metavar="DIR",
