@@ -342,10 +342,10 @@ def test_ray_crashed_worker_fails_its_run_only(local_ray):
 
 @pytest.mark.slow  # whole study runs on a process pool
 def test_failed_runs_are_reported_and_the_others_go_on(tmp_path):
-    """collect_frames=1 passes every check but collects no experience, which only the run can
-    tell: that group fails with its error (one line on stderr), the other group runs, with its
-    figures (--figures), and the CLI exits 1."""
-    sets = [a for kv in TINY if not kv.startswith("collect_frames=") for a in ("--set", kv)]
+    """collect_frames=1 in one stream passes every check but collects no experience, which only
+    the run can tell: that group fails with its error (one line on stderr), the other group runs,
+    with its figures (--figures), and the CLI exits 1."""
+    sets = [a for kv in TINY + ["collect_streams=1"] if not kv.startswith("collect_frames=") for a in ("--set", kv)]
     p = _cli("--seeds", "0", *sets, "--sweep", "collect_frames=3000,1", "--figures", "--out", str(tmp_path),
              "--no-progress")
     assert p.returncode == 1, p.stderr
@@ -368,7 +368,7 @@ def test_failed_runs_are_reported_and_the_others_go_on(tmp_path):
 def test_a_study_that_finished_no_run_does_not_claim_its_folder(tmp_path, capsys):
     """Every run failed: the folder is free for the next study, with or without --resume."""
     sets = [kv for kv in TINY if not kv.startswith("collect_frames=")]
-    failed = run_study(Study.parse("0", sets=sets + ["collect_frames=1"]), tmp_path, workers=1, progress=False)
+    failed = run_study(Study.parse("0", sets=sets + ["collect_frames=1", "collect_streams=1"]), tmp_path, workers=1, progress=False)
     assert failed["groups"][0]["seeds"] == [] and len(failed["failed"]) == 1
     code, cap = _main(capsys, "--seeds", "0", *TINY_CLI, "--out", str(tmp_path), "--no-progress")
     assert code == 0, cap.err
