@@ -8,7 +8,7 @@ import numpy as np
 
 from cvq import _core
 
-__all__ = ["argument_error", "finite_row", "finite_number"]
+__all__ = ["argument_error", "count", "finite_row", "finite_number"]
 
 
 def argument_error(arg: str, message: str) -> _core.ArgumentError:
@@ -46,3 +46,17 @@ def finite_number(value: Any, arg: str) -> float:
     if not np.isfinite(number):
         raise argument_error(arg, f"must be a finite number, got {number!r}")
     return number
+
+
+def count(value: Any, arg: str, minimum: int = 1, where: str = "") -> int:
+    """``value`` as an int of at least ``minimum``: TypeError for anything else (bools too),
+    ArgumentError (``.arg`` is ``arg``) below ``minimum``; the messages start with ``where``
+    (default ``arg``)."""
+    label = where or arg
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{label} must be an int, got {type(value).__name__} {value!r}")
+    if value < minimum:
+        err = _core.ArgumentError(f"{label} must be >= {minimum}, got {value}")
+        err.arg = arg
+        raise err
+    return int(value)

@@ -18,7 +18,7 @@ from typing import Any, Dict, Optional
 import numpy as np
 
 from cvq import _core
-from cvq.errors import argument_error
+from cvq.errors import argument_error, count
 
 __all__ = ["optimistic_q", "OnlineOptions"]
 
@@ -57,14 +57,6 @@ def reward_bound(env: Any) -> Optional[float]:
     return high if math.isfinite(high) else None
 
 
-def _count(value: Any, arg: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{arg}: must be an int, got {type(value).__name__} {value!r}")
-    if value < 0:
-        raise argument_error(arg, f"must be >= 0, got {value}")
-    return int(value)
-
-
 class OnlineOptions:
     """The memory an agent learns online with (None without one) and its replays per update.
 
@@ -73,8 +65,8 @@ class OnlineOptions:
     """
 
     def __init__(self, learner: Any, memory_size: int, replays: int, seed: int) -> None:
-        self.memory_size = _count(memory_size, "memory_size")
-        self.replays = _count(replays, "replays")
+        self.memory_size = count(memory_size, "memory_size", minimum=0)
+        self.replays = count(replays, "replays", minimum=0)
         if self.replays and not self.memory_size:
             raise argument_error("replays", f"needs a memory (memory_size >= 1), got replays={replays} "
                                             "with memory_size=0")

@@ -15,6 +15,7 @@ import numpy as np
 
 from cvq.actions import ActionSet
 from cvq.rollout import Step, env_loop, progress_bar, rollout
+from cvq.errors import count
 
 __all__ = ["SB3Protocol", "EXPLORATION_DEFAULTS"]
 
@@ -286,12 +287,7 @@ def _observation_batch(observation: Any, n: int, where: str) -> Tuple[np.ndarray
 
 
 def _positive_timesteps(total_timesteps: Any) -> int:
-    if isinstance(total_timesteps, (bool, np.bool_)) or not isinstance(total_timesteps, (int, np.integer)):
-        raise TypeError(f"learn: total_timesteps must be an int, got {type(total_timesteps).__name__} "
-                        f"{total_timesteps!r}")
-    if total_timesteps < 1:
-        raise ValueError(f"learn: total_timesteps must be >= 1, got {total_timesteps}")
-    return int(total_timesteps)
+    return count(total_timesteps, "total_timesteps", where="learn: total_timesteps")
 
 
 def _same_bounds(a: Any, b: Any) -> bool:

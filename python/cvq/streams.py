@@ -24,6 +24,7 @@ import numpy as np
 
 from cvq.data import Dataset, collect
 from cvq.rollout import progress_bar
+from cvq.errors import count
 
 __all__ = ["collect_streams", "stream_seeds", "stream_frames", "merge", "ADDITIVE_META"]
 
@@ -35,11 +36,7 @@ _TICK = 256  # frames between two progress reports of a stream
 
 
 def _count(value: Any, name: str) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"collect_streams: {name} must be an int, got {type(value).__name__} {value!r}")
-    if value < 1:
-        raise ValueError(f"collect_streams: {name} must be >= 1, got {value}")
-    return int(value)
+    return count(value, name, where=f"collect_streams: {name}")
 
 
 def stream_seeds(seed: Optional[int], streams: int) -> List[int]:
