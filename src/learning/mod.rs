@@ -13,6 +13,9 @@
 //! * `replay`: replay of a fixed data set until the greedy policy is stable.
 //! * `memory`: the experiences of online learning, stored and replayed as the agent goes.
 //! * `timing`: the time to update (section 3.3).
+//! * `pcg64`: numpy's PCG64 generator and the draws of an agent's exploration, value for value.
+//! * `online`: the per-frame loop of online learning (epsilon-greedy action at each interval's
+//!   opening, the time to update, eq. 9 and the memory's replay), one call per frame.
 //! * `refine`: refinement of the state grid where the optimal action is discontinuous (the
 //!   authors' follow-up): the measure, the data's support, the rule, and transfer of a table.
 //!
@@ -22,6 +25,8 @@ pub mod continuous;
 pub mod grid;
 pub mod learner;
 pub mod memory;
+pub mod online;
+pub mod pcg64;
 pub mod refine;
 pub mod replay;
 pub mod simplex;
