@@ -2,14 +2,16 @@
 
 The learners live in a Rust core (``cvq._core``): ``Grid`` (representative states and
 actions, contribution values, eq. 2-4), ``ContinuousQ`` (the paper's method, eq. 5-9),
-``TabularQ`` (standard Q-learning, eq. 1) and ``UpdateTiming`` (the time to update, sec. 3.3).
+``TabularQ`` (standard Q-learning, eq. 1), ``UpdateTiming`` (the time to update, sec. 3.3),
+``Memory`` (online learning's replay) and ``OnlineRun`` (online learning's per-frame loop).
 ``TimingSpec`` says when to update (it builds ``UpdateTiming``), ``CollectionSpec`` how
 ``cvq.data.collect`` explores (an env may recommend one). ``Agent`` drives either
 learner on any gymnasium task with Box observations and Box or Discrete actions; ``save`` and ``load``
 write and read learners, agents and data sets. Importing cvq registers the gymnasium
 environment ``cvq/BallChase-v0``.
 """
-from cvq._core import ArgumentError, ContinuousQ, Grid, Memory, QLearner, TabularQ, UpdateTiming, __version__
+from cvq._core import (ArgumentError, ContinuousQ, Grid, Memory, OnlineRun, QLearner, TabularQ, UpdateTiming,
+                       __version__)
 from cvq.persist import load, save
 from cvq.timing import TimingSpec
 from cvq.collection import CollectionSpec
@@ -26,6 +28,7 @@ __all__ = [
     "ContinuousQ",
     "Grid",
     "Memory",
+    "OnlineRun",
     "QLearner",
     "TabularQ",
     "TimingSpec",

@@ -968,6 +968,106 @@ class Memory:
 
 
 @final
+class OnlineRun:
+    """The per-frame loop of online learning in the core: one call per frame of the env.
+
+    At the opening of each update interval the action is epsilon-greedy (eq. 6-7, or a
+    uniformly random one with probability epsilon), held until the next time to update of
+    ``timing`` (section 3.3; None: every frame), when eq. (9) learns the interval's experience
+    (x at the opening, the action held, the rewards summed since, x now, terminated) and
+    ``memory`` replays ``replays`` stored ones. Epsilon falls linearly from
+    ``exploration_initial_eps`` to ``exploration_final_eps`` over the first
+    ``exploration_fraction`` of ``total_timesteps`` frames (SB3's DQN schedule). The random
+    draws continue numpy's ``PCG64`` stream from ``generator`` and are those of
+    ``Generator.random`` (the coin, drawn only when 0 < epsilon < 1), ``Generator.uniform``
+    (a Box's actions) and ``Generator.integers`` (a discrete set's), so a run here draws what
+    :meth:`cvq.Agent.learn`'s Python loop draws; :attr:`generator` hands the state back.
+    :meth:`cvq.Agent.learn` drives it for a plain env without a callback.
+
+    Example::
+
+        >>> run = cvq.OnlineRun(learner, 10_000, agent.np_random.bit_generator.state,
+        ...                     timing=spec.update_timing(learner.state_grid))
+        >>> obs, _ = env.reset(seed=0)
+        >>> action = run.start(obs)
+        >>> while action is not None:
+        ...     obs, r, term, trunc, _ = env.step(action)
+        ...     action = run.step(obs, r, term, trunc)
+        ...     if term or trunc:
+        ...         action = run.start(env.reset()[0])
+        >>> agent.np_random.bit_generator.state = run.generator
+
+    Args:
+        learner: the learner that learns (and chooses the greedy actions).
+        total_timesteps: the frame count at which the run ends (an int >= 1).
+        generator: the state of a numpy ``PCG64`` (``Generator.bit_generator.state``).
+        timing: a fresh :class:`UpdateTiming` on the learner's state grid, or None.
+        memory: a :class:`Memory` of the learner's dimensions, or None.
+        replays: stored experiences replayed per update (needs a memory; default 0).
+        exploration_initial_eps, exploration_final_eps, exploration_fraction: the schedule
+            (defaults 1.0, 0.5, 1.0).
+        num_timesteps: the frame count the run starts at (below ``total_timesteps``; default 0).
+        action_dtype: ``"float32"`` or ``"float64"``, a Box's actions' dtype.
+        action_start: a Discrete space's first action (its actions are ``index + start``).
+
+    Raises:
+        ArgumentError: a schedule value out of range, ``num_timesteps`` not below
+            ``total_timesteps``, or ``replays`` without a memory.
+        ValueError: a generator state that is not PCG64's, a memory or timing that does not
+            fit the learner, or another ``action_dtype``.
+        TypeError: arguments of the wrong kind.
+    """
+
+    def __new__(cls, learner: QLearner, total_timesteps: SupportsIndex, generator: dict[str, Any], *,
+                timing: UpdateTiming | None = None, memory: Memory | None = None,
+                replays: SupportsIndex | None = None, exploration_initial_eps: float | None = None,
+                exploration_final_eps: float | None = None, exploration_fraction: float | None = None,
+                num_timesteps: SupportsIndex | None = None, action_dtype: str = "float32",
+                action_start: int = 0) -> Self: ...
+    def start(self, observation: ArrayLike) -> NDArray[Any] | int | None:
+        """Opens an episode at its first observation: the action for its first frame (a Box's
+        ``(m,)`` array clipped to the grid's box, or a Discrete space's int), or None when the
+        frames are spent. An interval left open is dropped.
+
+        Raises:
+            ArgumentError: an ``observation`` that is not one state of finite numbers.
+            TypeError: a non-numeric ``observation``.
+        """
+
+    def step(self, observation: ArrayLike, reward: SupportsFloat, terminated: object,
+             truncated: object) -> NDArray[Any] | int | None:
+        """One frame of the last action led to ``observation`` with ``reward``: learns at a time
+        to update, and returns the next frame's action (the held one, or a new one when the
+        interval closed), or None at the episode's end (call :meth:`start` after the env's
+        reset) or when the frames are spent. ``terminated`` and ``truncated`` are read as
+        ``bool()`` reads them.
+
+        Raises:
+            ArgumentError: an ``observation`` that is not one state of finite numbers, a reward
+                that is not finite (nor the interval's sum), or a step before :meth:`start`
+                (named ``step``); nothing changes then.
+            TypeError: a non-numeric ``observation`` or ``reward``.
+        """
+
+    @property
+    def num_timesteps(self) -> int:
+        """Frames stepped, counted from the ``num_timesteps`` the run started at."""
+
+    @property
+    def exploration_rate(self) -> float:
+        """The epsilon of the last action chosen."""
+
+    @property
+    def updates(self) -> int:
+        """Experiences learned by eq. (9) so far (replays not counted)."""
+
+    @property
+    def generator(self) -> dict[str, Any]:
+        """The generator's state, in numpy's ``PCG64`` form: set it as
+        ``Generator.bit_generator.state`` to go on with the stream where the run left it."""
+
+
+@final
 class Camera:
     """The pinhole camera fixed on the robot, tilted down (see ``cvq.envs.camera``).
 

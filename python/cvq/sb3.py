@@ -13,6 +13,7 @@ from typing import Any, Dict, Optional, Tuple, TypeVar
 
 import numpy as np
 
+from cvq import core_loop
 from cvq.actions import ActionSet
 from cvq.rollout import Step, env_loop, progress_bar, rollout
 from cvq.errors import count
@@ -77,7 +78,7 @@ class SB3Protocol:
     def learn(self: _Agent, env, total_timesteps: int, *, callback=None, reset_num_timesteps: bool = True,
               progress_bar: bool = False, exploration_fraction: Optional[float] = None,
               exploration_initial_eps: Optional[float] = None,
-              exploration_final_eps: Optional[float] = None) -> _Agent:
+              exploration_final_eps: Optional[float] = None, fast: bool = True) -> _Agent:
         """The paper's loop online, SB3-style: act, step ``env``, learn at the update times.
 
         ``env`` is a gymnasium env or a gymnasium vector env (``gymnasium.vector.VectorEnv``,
@@ -119,6 +120,13 @@ class SB3Protocol:
         ``progress_bar=True`` shows a progress bar (off by default, as in SB3 and for every
         long call of the library).
 
+        ``fast`` (default True): for a plain env without a callback, the per-frame work (the
+        time to update, the epsilon-greedy draw, eq. 9 and the memory's replay) runs in the
+        core (:class:`cvq.OnlineRun`, :mod:`cvq.core_loop`), one call per frame; it draws and
+        learns exactly what the Python loop does, the same seed giving the same table and the
+        same actions. ``fast=False``, a vector env or a ``callback`` (which sees Python state
+        after every step) take the Python loop.
+
         ``callback`` (SB3's protocol): a callable ``callback(locals_, globals_)`` called after
         every step, where ``locals_`` holds ``self``, ``env``, ``total_timesteps`` (the
         ``num_timesteps`` at which this call ends, as in SB3), ``num_timesteps``, ``new_obs``,
@@ -152,8 +160,11 @@ class SB3Protocol:
         self.exploration_schedule, self.num_timesteps, self._total_timesteps = params, start, start + total
         self._learn_env = loop.env_for_callbacks
         reporter.init(self)
-        run = _LearnRun(self, env, start + total, reporter)
-        run.drive(self._learn_steps(loop), total, schedule, progress_bar)
+        if fast and core_loop.serves(self, loop, reporter.active):
+            core_loop.drive(self, loop, start + total, params, progress_bar)
+        else:
+            run = _LearnRun(self, env, start + total, reporter)
+            run.drive(self._learn_steps(loop), total, schedule, progress_bar)
         self.exploration_rate = schedule(self.num_timesteps)
         return self
 

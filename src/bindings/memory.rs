@@ -19,14 +19,14 @@ pub struct PyMemory {
 }
 
 impl PyMemory {
-    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Memory> {
+    pub(super) fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Memory> {
         self.inner
             .lock_py_attached(py)
             .unwrap_or_else(|e| e.into_inner())
     }
 
     /// The learner's lock, after checking that its dimensions are the memory's.
-    fn same_dims(mem: &Memory, l: &dyn Learner) -> PyResult<()> {
+    pub(super) fn same_dims(mem: &Memory, l: &dyn Learner) -> PyResult<()> {
         if l.dims() != mem.dims() {
             return Err(PyValueError::new_err(format!(
                 "learner: has {:?} state and action axes but the memory holds {:?}",

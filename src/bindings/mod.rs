@@ -22,6 +22,7 @@ mod camera;
 mod grid;
 mod learner;
 mod memory;
+mod online;
 mod refine;
 mod timing;
 
@@ -246,6 +247,7 @@ fn core_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     grid::register(m)?;
     learner::register(m)?;
     memory::register(m)?;
+    online::register(m)?;
     timing::register(m)?;
     camera::register(m)?;
     refine::register(m)?;

@@ -57,7 +57,7 @@ pub struct PyUpdateTiming {
 }
 
 impl PyUpdateTiming {
-    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, UpdateTiming> {
+    pub(super) fn lock(&self, py: Python<'_>) -> MutexGuard<'_, UpdateTiming> {
         self.inner
             .lock_py_attached(py)
             .unwrap_or_else(|e| e.into_inner())
