@@ -42,7 +42,7 @@ __version__: str
 
 __all__ = [
     "__version__", "ArgumentError", "Grid", "QLearner", "ContinuousQ", "TabularQ", "UpdateTiming", "Memory",
-    "Camera", "segment_ball", "segment_window", "ball_in_robot_frame", "ground_point", "planar_to_world",
+    "OnlineRun", "Camera", "segment_ball", "segment_window", "ball_in_robot_frame", "ground_point", "planar_to_world",
 ]
 
 _Point: TypeAlias = float | Sequence[float]

@@ -163,15 +163,16 @@ proptest! {
     fn the_loop_is_the_literal_loop(
         fs in frames(), start_x in (0.0f64..1.0, 0.0f64..1.0), seed in 0u64..1000,
         eps in (0.0f64..=1.0, 0.0f64..=1.0, 0.05f64..=1.0), budget in 1u64..150, done in 0u64..40,
-        timed in any::<bool>(), memory in 0usize..3, discrete in any::<bool>(), tabular in any::<bool>(),
-        timeout in 1usize..6,
+        timed in any::<bool>(), memory in 0usize..3, discrete in any::<bool>(),
+        tabular in any::<bool>(), timeout in 1usize..6,
     ) {
         let l0 = learner(discrete, tabular);
         let schedule = Schedule::new(eps.0, eps.1, eps.2, done + budget).unwrap();
         let timing = timed.then(|| TimingRule::new(timeout, 0.01, false).unwrap());
         let mem0 = (memory > 0).then(|| Memory::new(2, 1, 5 * memory, seed).unwrap());
         let replays = if memory > 0 { 3 } else { 0 };
-        let mut lp = OnlineLoop::new(l0.as_ref(), timing.clone(), rng(seed), schedule, replays, done).unwrap();
+        let mut lp =
+            OnlineLoop::new(l0.as_ref(), timing.clone(), rng(seed), schedule, replays, done).unwrap();
         let (mut l, mut mem) = (learner(discrete, tabular), mem0.clone());
         let start = [start_x.0, start_x.1];
         let taken = drive(&mut lp, l.as_mut(), mem.as_mut(), start, &fs);
