@@ -13,9 +13,9 @@
 //!
 //! Every module uses only modules before it in this order, so no two use each other:
 //! `error`, `input`; then `learning`'s `simplex`, `grid`, `table`, `transition`, `sweep`,
-//! `learner`, `continuous` and `tabular`, `replay`, `timing`, `refine` (its `measure` and
-//! `support`, then `rule`; `transfer`); `vision`'s `optics`, `sphere`, `window`, then `matrices`
-//! and `segment`; last `bindings`.
+//! `learner`, `continuous` and `tabular`, `replay`, `memory`, `timing`, `pcg64`, `online`,
+//! `refine` (its `measure` and `support`, then `rule`; `transfer`); `vision`'s `optics`,
+//! `sphere`, `window`, then `matrices` and `segment`; last `bindings`.
 
 pub mod error;
 pub mod input;

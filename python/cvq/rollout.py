@@ -7,6 +7,8 @@ gets a new one from the action source; the frame then goes to the sub-env's segm
 experiences that closed come out with the step. Callers keep only their own bookkeeping:
 :func:`cvq.data.collect` records the experiences, :meth:`cvq.Agent.learn` learns from them, and
 the paper's evaluation (no segmenters: a fresh action on every frame) records the trajectory.
+(:meth:`cvq.Agent.learn` on a plain env without a callback runs this loop's per-frame work in
+the core instead, :mod:`cvq.core_loop`, drawing and learning the same.)
 
 Observations come out as float64 ``(B, n)`` arrays; ``B = 1`` for a plain env.
 """

@@ -4,7 +4,8 @@
 (``predict``) and gives it SB3's ``learn(total_timesteps)`` loop, so that ``evaluate_policy``,
 the rl-zoo scripts and SB3 callbacks accept it. It learns nothing itself: its actions come from
 the agent's one exploration function (``Agent._explore``, on the agent's one generator), the
-env is stepped by :func:`cvq.rollout.rollout`, and each experience goes to the agent's learner.
+env is stepped by :func:`cvq.rollout.rollout`, and each experience goes to the agent's learner;
+on a plain env without a callback the same loop runs in the core (:mod:`cvq.core_loop`).
 SB3 itself is needed only by SB3's own objects (``logger``, a list of callbacks).
 """
 from __future__ import annotations
