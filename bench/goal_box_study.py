@@ -57,13 +57,13 @@ def vertex_action(agent, point):
 
 def settings(value):
     """A variant's settings: None (the defaults), a number or ``box=V`` (``goal_box``), ``attr=V``
-    (``goal_attribution``)."""
+    (``goal_attribution``; ``attr=None`` turns it off)."""
     if value is None:
         return {}
     if isinstance(value, float):
         return {"goal_box": value}
     key, v = value.split("=")
-    return {{"box": "goal_box", "attr": "goal_attribution"}[key]: float(v)}
+    return {{"box": "goal_box", "attr": "goal_attribution"}[key]: None if v == "None" else float(v)}
 
 
 def evaluate(seed: int, value, data, setup, base: Args, cache: Path):
