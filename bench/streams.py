@@ -3,6 +3,7 @@ the baseline) against ``--streams`` streams on ``--workers`` processes
 (``cvq.streams.collect_streams``), measured in one run, at ``cvq reproduce``'s collection settings.
 
     python bench/streams.py [--frames 40000] [--streams 2] [--workers 2] [--seed 0]
+                            [--floor-frames 20000] [--floor-only]
 
 Prints the wall time of each, frames per second, the ratio (streams / baseline; the ideal on
 2 idle cores is 1/2 plus the workers' start), and the load average before and after: a loaded
@@ -10,6 +11,12 @@ machine slows the streamed run more than the baseline (it needs two free cores).
 times, CPU times: the baseline's (this process) and the workers' per stream (their sum over the
 streams, ``RUSAGE_CHILDREN``), which a shared machine inflates far less: on idle cores the
 streamed run's wall time is about one stream's CPU time plus the workers' start.
+First, the physics floor: one collection of ``--floor-frames`` frames in this process with the
+env's pybullet calls timed (the thread's CPU time): a collection frame's cost against the
+``stepSimulation`` of the same frames (the floor: what no change outside pybullet's physics can
+remove), as a ratio, and the share of the other pybullet calls (the wheels' joint states and
+torques, the base poses) and of everything else (the env's and the collection's Python, the
+analytic camera).
 Target: the main job (``cvq reproduce``) at most 150 s on a quiet 2-core machine, of which
 collection is the largest stage (docs/reproduction.md, "Collection on both cores").
 """
@@ -20,11 +27,49 @@ import functools
 import os
 import resource
 import time
+from typing import Any, Callable, Dict
 
 from cvq.data import collect
 from cvq.paper import experiment
 from cvq.paper.args import Args
 from cvq.streams import collect_streams
+
+
+#: the pybullet calls of a frame, as :class:`cvq.envs.sim.Sim` binds them
+_PYBULLET = ("step", "base_pose", "joint_states", "motors", "quat_matrix", "euler")
+
+
+def _timed(call: Callable[..., Any], spent: Dict[str, float], name: str) -> Callable[..., Any]:
+    def timed(*args: Any, **kwargs: Any) -> Any:
+        t = time.thread_time()
+        try:
+            return call(*args, **kwargs)
+        finally:
+            spent[name] += time.thread_time() - t
+    return timed
+
+
+def physics_floor(env: Any, frames: int, seed: int, kw: Dict[str, Any]) -> None:
+    """A collection of ``frames`` frames on ``env`` with its pybullet calls timed: the frame's
+    CPU time against its ``stepSimulation``'s."""
+    sim = env.unwrapped.sim
+    spent = dict.fromkeys(_PYBULLET, 0.0)
+    bound = {name: getattr(sim, name) for name in _PYBULLET}
+    for name, call in bound.items():
+        setattr(sim, name, _timed(call, spent, name))
+    try:
+        t = time.thread_time()
+        collect(env, frames, seed=seed, **kw)
+        total = time.thread_time() - t
+    finally:
+        for name, call in bound.items():
+            setattr(sim, name, call)
+    step = spent["step"]
+    queries = sum(spent.values()) - step
+    print(f"physics floor: {frames} collection frames, thread CPU per frame {1e6 * total / frames:.1f} us, of "
+          f"which stepSimulation {1e6 * step / frames:.1f} us")
+    print(f"  frame / stepSimulation {total / step:.3f}x: other pybullet calls {queries / step:.3f}x, the rest "
+          f"(Python, camera) {(total - step - queries) / step:.3f}x")
 
 
 def main() -> None:
@@ -33,12 +78,19 @@ def main() -> None:
     p.add_argument("--streams", type=int, default=2)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--floor-frames", type=int, default=20_000)
+    p.add_argument("--floor-only", action="store_true")
     a = p.parse_args()
     args = Args(seed=a.seed)
     env = experiment.collection_env(args)
     probe = experiment.make_agent(env, "cvq", args)
     kw = dict(state_grid=probe.state_grid, timing=probe.timing_spec, collection=experiment.collection_spec(args),
               action_grid=probe.action_grid, info_flags=experiment.TASK_FLAGS)
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    physics_floor(env, a.floor_frames, a.seed, kw)
+    if a.floor_only:
+        env.close()
+        return
     load0 = os.getloadavg()[0]
     t, c = time.perf_counter(), time.process_time()
     one = collect(env, a.frames, seed=a.seed, **kw)

@@ -28,7 +28,7 @@ from gymnasium.utils import seeding
 from cvq import persist
 from cvq.actions import ActionSet, discrete_space_action_set, is_discrete_space
 from cvq.collection import EXPLORE_MODES, CollectionSpec, recommended
-from cvq.rollout import SingleEnvLoop, progress_bar, rollout
+from cvq.rollout import progress_bar
 from cvq.timing import Experience, Segmenter, TimingSpec
 
 __all__ = ["Dataset", "Segmenter", "TimingSpec", "Experience", "CollectionSpec", "collect", "np_random",
@@ -242,22 +242,48 @@ def collect(env, frames: int, *, seed: int = 0, state_grid=None, timing: Union[b
 
 def _drive(env: Any, frames: int, seed: Optional[int], state_grid: Any, spec: TimingSpec, choose: Any,
            reset_options: Optional[dict], info_flags: Sequence[str], progress: bool, desc: str) -> "_Recording":
-    """:func:`collect`'s loop: ``frames`` frames of ``env``, recorded."""
-    loop = SingleEnvLoop(env, reset_options)
-    discrete = is_discrete_space(env.action_space)
-    steps = rollout(loop, loop.reset(seed), choose, segmenters=[spec.segmenter(state_grid)],
-                    env_action=_discrete_env_action if discrete else lambda a: a.astype(np.float32))
+    """:func:`collect`'s loop: ``frames`` frames of ``env``, recorded.
+
+    The steps of :func:`cvq.rollout.rollout` on a :class:`cvq.rollout.SingleEnvLoop` with one
+    segmenter (the same actions, draws and experiences: tests/test_data_loop.py runs both),
+    written out for one env: collection is the pipeline's longest stage, and the generic loop's
+    batching costs a third of a physics step per frame."""
+    seg = spec.segmenter(state_grid)
+    to_env = _discrete_env_action if is_discrete_space(env.action_space) else _float32_action
     record = _Recording(info_flags)
     bar = progress_bar(progress, frames, desc, "frame")
+    obs = _row(env.reset(seed=seed, options=reset_options)[0])
     try:
         for t in range(frames):
-            record.step(next(steps))
+            action = seg.held
+            if action is None:
+                action = np.asarray(choose(obs[None]), dtype=np.float64)[0]
+            out, r, term, trunc, info = env.step(to_env(action[None])[0])
+            final = _row(out)
+            term, trunc = bool(term), bool(trunc)
+            exp = seg.step(obs, action, float(r), final, term, trunc)
+            if term or trunc:
+                seg.reset()
+                obs = _row(env.reset(options=reset_options)[0])
+            else:
+                obs = final
+            record.frame(info, term, trunc, exp, seg.last_reason)
             if bar is not None and ((t + 1) % 256 == 0 or t == frames - 1):
                 bar.update(t + 1 - bar.n)  # rate-limited by tqdm's mininterval
     finally:
         if bar is not None:
             bar.close()
     return record
+
+
+def _row(obs: Any) -> np.ndarray:
+    """An observation as the float64 vector the segmenter and the data set keep."""
+    return np.asarray(obs, dtype=np.float64).reshape(-1)
+
+
+def _float32_action(actions: np.ndarray) -> np.ndarray:
+    """A Box env's actions as float32 (the dtype of ``cvq/BallChase-v0``'s action space)."""
+    return actions.astype(np.float32)
 
 
 def _discrete_env_action(actions: np.ndarray) -> np.ndarray:
@@ -313,10 +339,11 @@ class _Recording:
         self.flags = _FlagCounts(info_flags)
         self.episode = self.terminated = self.truncated = 0
 
-    def step(self, step: Any) -> None:
-        info, term, trunc = step.infos[0], bool(step.terminated[0]), bool(step.truncated[0])
+    def frame(self, info: Dict[str, Any], term: bool, trunc: bool, exp: Optional[Experience],
+              reason: Optional[str]) -> None:
+        """One frame: its ``info``, whether it ended the episode, and the experience it closed."""
         self.flags.frame(info)
-        for _, exp, reason in step.closed:
+        if exp is not None:
             self.rows.append((*exp, self.episode))
             self.reasons[reason or "?"] = self.reasons.get(reason or "?", 0) + 1
         if term or trunc:

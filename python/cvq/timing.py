@@ -124,6 +124,11 @@ class Segmenter:
     def held_action(self) -> Optional[np.ndarray]:
         return None if self._u is None else self._u.copy()
 
+    @property
+    def held(self) -> Optional[np.ndarray]:
+        """:attr:`held_action` without the copy, for a loop that only reads it."""
+        return self._u
+
     def reset(self) -> None:
         """Forget any open interval (start of a new episode: the timing re-anchors on the next frame)."""
         self._x0 = None

@@ -197,15 +197,25 @@ impl Camera {
         let r = self.params.ball_radius;
         let k = c.norm_squared() - r * r;
         let mut tally = Tally::default();
+        // The ray of pixel (j, i) is d = (x_j, y_i, 1). Its terms that depend on one index only
+        // are computed once per column and row, each as the per-pixel expression computed it
+        // (nalgebra's d.c is (x c_x + y c_y) + c_z, |d|^2 is (x^2 + y^2) + 1): the same
+        // numbers, so the same pixels, at a fraction of the cost.
+        let columns: Vec<(f64, f64, f64)> = (j0..j1)
+            .map(|j| {
+                let u = j as f64 + 0.5;
+                let x = (u - self.cx()) / self.fx();
+                (u, x * c.x, x * x)
+            })
+            .collect();
         for i in i0..i1 {
             let v = i as f64 + 0.5;
             let y = (v - self.cy()) / self.fy();
-            for j in j0..j1 {
-                let u = j as f64 + 0.5;
-                let ray = Vector3::new((u - self.cx()) / self.fx(), y, 1.0);
-                let dot = ray.dot(&c);
+            let (ycy, yy) = (y * c.y, y * y);
+            for &(u, xcx, xx) in &columns {
+                let dot = (xcx + ycy) + c.z;
                 // inside the tangent cone, on the camera's side (or the camera inside the ball)
-                if k <= 0.0 || (dot > 0.0 && dot * dot >= ray.norm_squared() * k) {
+                if k <= 0.0 || (dot > 0.0 && dot * dot >= ((xx + yy) + 1.0) * k) {
                     tally.add(u, v);
                 }
             }
@@ -296,9 +306,41 @@ mod tests {
         assert!(part.centroid.x < 20.0 && whole.centroid.x - 128.0 < part.centroid.x);
     }
 
+    /// `rasterise` as the plain per-pixel test: each pixel's ray built and tested whole.
+    fn rasterise_per_pixel(c: &Camera, ball_camera: &Point3<f64>) -> BallImage {
+        let p = ball_camera.coords;
+        let k = p.norm_squared() - c.params.ball_radius * c.params.ball_radius;
+        let mut tally = Tally::default();
+        for i in 0..c.height {
+            let v = i as f64 + 0.5;
+            for j in 0..c.width {
+                let u = j as f64 + 0.5;
+                let ray = Vector3::new((u - c.cx()) / c.fx(), (v - c.cy()) / c.fy(), 1.0);
+                let dot = ray.dot(&p);
+                if k <= 0.0 || (dot > 0.0 && dot * dot >= ray.norm_squared() * k) {
+                    tally.add(u, v);
+                }
+            }
+        }
+        tally.image(false)
+    }
+
     proptest! {
         // pixel loops run unoptimised under `cargo test`: fewer, still random, cases
         #![proptest_config(ProptestConfig::with_cases(64))]
+
+        #[test]
+        fn rasterise_counts_the_pixels_of_the_per_pixel_test(x in -0.6f64..0.6, y in -0.5f64..0.5,
+                                                             z in -0.2f64..3.0) {
+            // the ball anywhere near the camera: cut by the border, behind the camera, around it
+            let c = cam();
+            let p = Point3::new(x, y, z);
+            let (fast, plain) = (c.rasterise(&p, None), rasterise_per_pixel(&c, &p));
+            prop_assert_eq!(fast.area.to_bits(), plain.area.to_bits());
+            prop_assert_eq!(fast.centroid.x.to_bits(), plain.centroid.x.to_bits());
+            prop_assert_eq!(fast.centroid.y.to_bits(), plain.centroid.y.to_bits());
+            prop_assert_eq!(fast.visible, plain.visible);
+        }
 
         #[test]
         fn closed_form_matches_pixel_sampling(d in 0.4f64..6.0, b in -40f64..40.0) {

@@ -39,7 +39,7 @@ from cvq.envs import ENV_ID, GOAL
 from cvq.rollout import SingleEnvLoop, rollout
 
 __all__ = ["make_env", "goal_tolerance_of", "fps_of", "widest_bearing", "start_list", "run_policy",
-           "run_stats", "summarize", "jerk", "evaluate_batch"]
+           "run_stats", "summarize", "jerk", "evaluate_batch", "evaluate_batches"]
 
 _GOAL = np.asarray(GOAL)
 
@@ -188,20 +188,31 @@ def summarize(stats: List[Dict[str, Any]]) -> Dict[str, Any]:
     }
 
 
+#: a process's BallChase envs of the batch, by (camera, goal tolerance): each run starts from the
+#: env's settled snapshot (``reset`` restores it), so a reused env gives every start's numbers as a
+#: fresh one does, without rebuilding the scene for every chunk
+_ENVS: Dict[Tuple[str, Optional[float]], Any] = {}
+
+
+def _batch_env(camera: str, goal_tol: Optional[float]):
+    key = (camera, goal_tol)
+    if key not in _ENVS:
+        _ENVS[key] = make_env(camera, goal_tol)
+    return _ENVS[key]
+
+
+def _close_batch_envs() -> None:
+    while _ENVS:
+        _ENVS.popitem()[1].close()
+
+
 def _batch_worker(job) -> List[Dict[str, Any]]:
     load_policy, source, starts, camera, goal_tol, frames = job
     agent = load_policy(source)
-    env = make_env(camera, goal_tol)
+    env = _batch_env(camera, goal_tol)
     tol, fps = goal_tolerance_of(env), fps_of(env)
-    out = []
-    try:
-        for s in starts:
-            res = run_policy(env, agent, seed=s["seed"], distance=s["ball_distance"],
-                             bearing=s["ball_bearing"], frames=frames, goal_tolerance=tol)
-            out.append(run_stats(res, fps))
-    finally:
-        env.close()
-    return out
+    return [run_stats(run_policy(env, agent, seed=s["seed"], distance=s["ball_distance"], bearing=s["ball_bearing"],
+                                 frames=frames, goal_tolerance=tol), fps) for s in starts]
 
 
 def _load_agent(path: str):
@@ -214,19 +225,35 @@ def evaluate_batch(agent_path: Path, starts: List[Dict[str, Any]], *, camera: st
                    goal_tolerance: Optional[float], frames: int, workers: int = 1,
                    progress: bool = True, desc: str = "batch",
                    load_policy: Callable[[str], Any] = _load_agent,
-                   worker: Callable[[Any], List[Dict[str, Any]]] = _batch_worker) -> List[Dict[str, Any]]:
+                   worker: Callable[[Any], List[Dict[str, Any]]] = _batch_worker,
+                   chunk: int = 5) -> List[Dict[str, Any]]:
     """Run every start with the saved policy at ``agent_path`` (read by ``load_policy``, a
     picklable function; default ``cvq.Agent.load``); the result order is that of ``starts``
     whatever ``workers`` is (each start is seeded on its own, so the numbers do not depend on
     it). ``worker`` runs one chunk of starts, ``(load_policy, source, starts, camera,
-    goal_tolerance, frames) -> stats`` (a picklable function; default: BallChase's runs)."""
-    chunk = 5
-    jobs = [(load_policy, str(agent_path), starts[i:i + chunk], camera, goal_tolerance, frames)
-            for i in range(0, len(starts), chunk)]
+    goal_tolerance, frames) -> stats`` (a picklable function; default: BallChase's runs), ``chunk``
+    starts at a time. :func:`evaluate_batches` runs several policies' starts in one pool."""
+    return evaluate_batches({desc: agent_path}, starts, camera=camera, goal_tolerance=goal_tolerance, frames=frames,
+                            workers=workers, progress=progress, desc=desc, load_policy=load_policy,
+                            worker=worker, chunk=chunk)[desc]
+
+
+def evaluate_batches(agent_paths: Dict[str, Any], starts: List[Dict[str, Any]], *, camera: str,
+                     goal_tolerance: Optional[float], frames: int, workers: int = 1,
+                     progress: bool = True, desc: str = "batch",
+                     load_policy: Callable[[str], Any] = _load_agent,
+                     worker: Callable[[Any], List[Dict[str, Any]]] = _batch_worker,
+                     chunk: int = 5) -> Dict[str, List[Dict[str, Any]]]:
+    """:func:`evaluate_batch` of every policy in ``agent_paths`` (name -> saved policy) on the
+    same ``starts``, in one pool of up to ``workers`` processes (started once, each keeping its
+    env from chunk to chunk); returns name -> the per-start results in the order of ``starts``,
+    the numbers each policy's own :func:`evaluate_batch` gives."""
+    jobs = [(load_policy, str(path), starts[i:i + chunk], camera, goal_tolerance, frames)
+            for path in agent_paths.values() for i in range(0, len(starts), chunk)]
     bar = None
     if progress:
         from tqdm.auto import tqdm  # type: ignore[import-untyped]
-        bar = tqdm(total=len(starts), desc=desc, unit="start", leave=False)
+        bar = tqdm(total=len(starts) * len(agent_paths), desc=desc, unit="start", leave=False)
     results: List[Dict[str, Any]] = []
     try:
         if workers > 1 and len(jobs) > 1:
@@ -237,12 +264,16 @@ def evaluate_batch(agent_path: Path, starts: List[Dict[str, Any]], *, camera: st
                     if bar is not None:
                         bar.update(len(r))
         else:
-            for job in jobs:
-                r = worker(job)
-                results.extend(r)
-                if bar is not None:
-                    bar.update(len(r))
+            try:
+                for job in jobs:
+                    r = worker(job)
+                    results.extend(r)
+                    if bar is not None:
+                        bar.update(len(r))
+            finally:
+                _close_batch_envs()
     finally:
         if bar is not None:
             bar.close()
-    return results
+    n = len(starts)
+    return {name: results[k * n:(k + 1) * n] for k, name in enumerate(agent_paths)}

@@ -55,8 +55,8 @@ from cvq.envs.collection import BallChaseCollection
 from cvq.paper import run_folder
 from cvq.paper.args import COLLECT_GOAL_MODES, Args, check_fields
 from cvq.paper.provenance import provenance, reproduce_command
-from cvq.paper.evaluation import (evaluate_batch, fps_of, goal_tolerance_of, make_env, run_policy, run_stats,
-                                  start_list, summarize, widest_bearing)
+from cvq.paper.evaluation import (evaluate_batch, evaluate_batches, fps_of, goal_tolerance_of, make_env, run_policy,
+                                  run_stats, start_list, summarize, widest_bearing)
 from cvq.paper.metrics import (TABLE_ROWS, TASK_FLAGS, dataset_metrics, format_table, goal_vertex_report, method_metrics,
                                refine_report, replay_summary, task_stats)
 
@@ -349,10 +349,11 @@ def batch_runs(run: Run, methods: Optional[Sequence[str]] = None) -> Dict[str, L
     run.starts = batch_starts(args, setup.max_bearing)
     _log(f"[4/6] {len(run.starts)} seeded starts ({args.batch_camera} camera, bearings within "
          f"+-{args.bearing_fraction * setup.max_bearing:.1f} deg) ...", run.quiet)
-    run.per_start = {m: evaluate_batch(run.out / f"agent_{m}.npz", run.starts, camera=args.batch_camera,
-                                       goal_tolerance=args.goal_tolerance, frames=setup.eval_frames,
-                                       workers=args.workers, progress=args.progress, desc=f"batch {m}")
-                     for m in methods}
+    # one pool for every method, in jobs of 2 starts: the last jobs leave no core idle for long
+    run.per_start = evaluate_batches({m: run.out / f"agent_{m}.npz" for m in methods}, run.starts,
+                                     camera=args.batch_camera, goal_tolerance=args.goal_tolerance,
+                                     frames=setup.eval_frames, workers=args.workers, progress=args.progress,
+                                     desc="batch", chunk=2)
     return run.per_start
 
 
