@@ -316,7 +316,15 @@ def _random_actions(env: Any, explore: str, action_grid: Any, rng: np.random.Gen
     reps = np.asarray(action_grid.vertices, dtype=np.float64).reshape(-1, len(low))
     if explore == "mixture":
         return lambda rows: np.array([_mixture_action(rng, low, high, reps) for _ in range(len(rows))])
-    return lambda rows: reps[rng.integers(len(reps), size=len(rows))]
+    return lambda rows: _representative(rng, reps, len(rows))
+
+
+def _representative(rng: np.random.Generator, reps: np.ndarray, rows: int) -> np.ndarray:
+    """``rows`` representative actions drawn uniformly, ``(rows, m)``; one row (collection's
+    every interval) draws the scalar, the same number as ``size=1`` without its array."""
+    if rows == 1:
+        return reps[rng.integers(len(reps))][None]
+    return reps[rng.integers(len(reps), size=rows)]
 
 
 def _mixture_action(rng: np.random.Generator, low: np.ndarray, high: np.ndarray, reps: np.ndarray) -> np.ndarray:

@@ -142,8 +142,9 @@ def collection_spec(args: Args) -> BallChaseCollection:
 
 
 def collection_env(args: Args):
-    """The env that collection steps (through :func:`collection_spec`'s exploring)."""
-    return make_env(args.collect_camera, args.goal_tolerance)
+    """The env that collection steps (through :func:`collection_spec`'s exploring), without
+    gymnasium's env checker: collection steps the registered env, which the tests check."""
+    return make_env(args.collect_camera, args.goal_tolerance, disable_env_checker=True)
 
 
 def check(args: Args) -> None:
