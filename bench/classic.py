@@ -26,8 +26,10 @@ Methods (:data:`METHODS`; ``classic_peers.py`` holds the non-cvq runners):
 * ``cvq_online``: the same agent learning online with ``Agent.learn`` (its default schedule,
   epsilon 1.0 to 0.5). Box tasks only until Discrete lands: the relaxation's uniform random
   actions are rounded by the env but learned as drawn.
-* ``cvq_recipe``: ``cvq.recipes``' family recipe learning online with memory and optimism
+* ``cvq_recipe2``: ``cvq.recipes``' family recipe learning online with memory and optimism
   (``classic_online.py``), evaluated at the checkpoints 5k-100k: its record's ``curve``.
+  ``cvq_recipe`` names the first round's records (recipes frozen in commit 5680948): kept in
+  the reports, rerun only from that commit.
 * ``cvq_discrete`` and ``cvq_simplex``: the core's Discrete action sets and simplex grids, run on the same data
   set as ``cvq`` once :func:`has_discrete` / :func:`has_simplex` find them (a Discrete
   action space in ``cvq.Agent``; ``interpolation="simplex"``); until then the report lists the
@@ -402,6 +404,9 @@ def run_cvq_recipe(out: Path, task: Task, method: str, seed: int, frames: int) -
     (``classic_online.run_cell``: the record carries ``curve``)."""
     import classic_online
 
+    if method != classic_online.METHOD:
+        raise ValueError(f"{method} was the first round of recipes: rerun it from commit 5680948 "
+                         f"(this tree runs {classic_online.METHOD})")
     checkpoints = [c for c in classic_online.CHECKPOINTS if c < frames] + [frames]
     return classic_online.run_cell(task, seed, checkpoints)
 
@@ -438,8 +443,10 @@ METHODS: Dict[str, Method] = {m.name: m for m in (
     Method("cvq_simplex", run_cvq_offline, _PAPER + ', interpolation="simplex"; the cvq data set'),
     Method("cvq_discrete", run_cvq_offline, _PAPER + "; Discrete action set; the cvq data set", on="discrete"),
     Method("cvq_online", run_cvq_online, _PAPER + "; Agent.learn defaults"),
-    Method("cvq_recipe", run_cvq_recipe, "cvq.recipes (frozen on seeds 100 and up), online Agent.learn with "
-           "memory; learning curve at classic_online.CHECKPOINTS"),
+    Method("cvq_recipe", run_cvq_recipe, "cvq.recipes, first round (frozen in 5680948 after tuning on seed "
+           "100), online Agent.learn with memory; learning curve at classic_online.CHECKPOINTS"),
+    Method("cvq_recipe2", run_cvq_recipe, "cvq.recipes, second round (tuned on seeds 100-102, "
+           "docs/research/recipes.md), online Agent.learn with memory; learning curve at classic_online.CHECKPOINTS"),
     Method("tiles", _peer("run_tiles"), "mushroom-rl TrueOnlineSARSALambda on Tiles (classic_peers.TILES)"),
     Method("bc", _peer("run_d3rlpy"), "d3rlpy BC(Config) defaults; the cvq data set's frames"),
     Method("iql", _peer("run_d3rlpy"), "d3rlpy IQLConfig defaults; the cvq data set's frames", on="box"),
@@ -461,7 +468,7 @@ _BOX = ("MountainCarContinuous-v0", "Pendulum-v1")
 PLANS: Dict[str, List[Tuple[Tuple[str, ...], Tuple[str, ...], Tuple[int, ...], Tuple[int, ...]]]] = {
     "default": [
         (_CVQ, _ALL, (25_000, 100_000), (0,)),            # seconds to minutes a cell
-        (("cvq_recipe",), _ALL, (100_000,), SEEDS),       # a minute or two a cell, its curve included
+        (("cvq_recipe2",), _ALL, (100_000,), SEEDS),      # a minute or two a cell, its curve included
         (("tiles",), _ALL, (25_000,), (0,)),              # minutes
         (_CVQ, _ALL, (25_000, 100_000), (1, 2)),
         (("bc", "cql"), _DISCRETE, (100_000,), (0,)),

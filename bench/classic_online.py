@@ -2,8 +2,9 @@
 
     PYTHONPATH=python:bench nice -n 19 python bench/classic_online.py --out runs/classic \\
         --seeds 0,1,2                        # the frozen recipe; cells under <out>/runs/
-    python bench/classic_online.py --out runs/online_tune --seeds 100,101 \\
-        --tasks Pendulum-v1 --set replays=20 # tuning: seeds 100 and up only
+    python bench/classic_online.py --out runs/recipe2_tune --seeds 100,101,102 \\
+        --tasks Pendulum-v1 --set interval_extra=4 --tag s2   # tuning: seeds 100 and up only
+    python bench/classic_online.py --out runs/classic --report --json docs/classic_online.json
 
 One cell is (task, seed): ``cvq.recipes.agent`` on the task's env (Acrobot-v1 through
 ``cvq.wrappers.AnglesFromCosSin``; CartPole-v1 with ``classic.cartpole_bounds``), learning
@@ -13,7 +14,10 @@ greedy episodes on the reset seeds 10000-10019). The exploration schedule is the
 the whole budget: each chunk gets the linear piece of it that falls in the chunk (so the
 schedule's end, ``exploration_fraction`` of the budget, must be a checkpoint).
 
-The record (``<out>/runs/<task>__cvq_recipe__seed<k>__<frames>.json``) has the fields of
+``--set KEY=VALUE`` overrides a field of the family's :class:`cvq.recipes.Recipe` (the grid,
+the schedule, ``interval_extra``, ...) or passes an :class:`cvq.Agent` argument.
+
+The record (``<out>/runs/<task>__cvq_recipe2__seed<k>__<frames>.json``) has the fields of
 ``classic.py``'s records and ``curve``: ``[[frames, mean_return], ...]``, with
 ``frames_to_threshold`` (the first checkpoint at or above the task's threshold, or None),
 ``learning_s`` (wall time of the learn calls less the env's), ``learning_cpu_s`` (process CPU
@@ -39,12 +43,17 @@ from _common import eval_episodes, load_results, write_bench_json, write_result
 from classic import TASKS, Task
 
 CHECKPOINTS = (5_000, 10_000, 25_000, 50_000, 75_000, 100_000)
-METHOD = "cvq_recipe"
+#: the records' method: the second round of recipes (``cvq_recipe`` was the first round's,
+#: frozen in commit 5680948; its records are kept in docs/classic_online.json)
+METHOD = "cvq_recipe2"
+#: each round's method and label: the reports keep every round's records, labelled
+ROUNDS = {"cvq_recipe": "round 1, frozen in 5680948 (tuned on seed 100)",
+          METHOD: "round 2, frozen in FREEZE (tuned on seeds 100-102, docs/research/recipes.md)"}
 #: each task's family and the upper bound of its reward per frame, read from the task's
 #: documentation (gymnasium 1.x envs declare no reward_range)
 FAMILY = {
     "CartPole-v1": ("balance", 1.0),
-    "Pendulum-v1": ("balance", 0.0),
+    "Pendulum-v1": ("swingup", 0.0),
     "MountainCar-v0": ("goal", -1.0),
     "Acrobot-v1": ("goal", 0.0),
     "MountainCarContinuous-v0": ("goal", 100.0),
@@ -109,8 +118,8 @@ def run_cell(task: Task, seed: int, checkpoints: Sequence[int] = CHECKPOINTS,
     """Learn ``task`` online on ``seed`` up to each checkpoint; the record with its curve."""
     family, reward_max = FAMILY[task.env_id]
     overrides = dict(overrides or {})
-    recipe = recipes.RECIPES[family]
-    sched = {**recipe.schedule(), **{k: float(overrides.pop(k)) for k in list(overrides) if k in recipe.schedule()}}
+    recipe = recipes.recipe_with(recipes.RECIPES[family], dict(overrides))
+    sched = recipe.schedule()
     env = CpuTimedEnv(make_env(task))
     bounds = task.bounds(env) if task.bounds is not None else (None, None)
     agent = recipes.agent(env, family, seed=seed, reward_max=reward_max, observation_low=bounds[0],
@@ -134,7 +143,7 @@ def run_cell(task: Task, seed: int, checkpoints: Sequence[int] = CHECKPOINTS,
     reached = [f for f, r in curve if r >= task.threshold]
     settings = {**recipe.as_dict(), **sched, **overrides, "reward_max": reward_max, "timing": agent.timing,
                 "timeout": agent.timeout, "hysteresis": agent.hysteresis, "initial_q": float(agent.q.max()) if
-                recipe.optimistic else None, "observation": type(env.env).__name__ if isinstance(env.env, AnglesFromCosSin) else "raw"}
+                recipe.optimism != "none" else None, "observation": type(env.env).__name__ if isinstance(env.env, AnglesFromCosSin) else "raw"}
     return {"experience_s": env.wall_s, "learning_s": wall - env.wall_s, "learning_cpu_s": cpu - env.cpu_s,
             "experience_cpu_s": env.cpu_s, "eval_s": eval_s, "frames_learned": done, "metrics": returns,
             "curve": curve, "frames_to_threshold": reached[0] if reached else None,
@@ -178,15 +187,17 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
                     help="override a recipe setting (tuning only; a JSON value)")
     ap.add_argument("--tag", default="", help="suffix of the method name in the records (tuning)")
     ap.add_argument("--no-resume", action="store_true")
-    ap.add_argument("--report", action="store_true", help="only print the table of the cells found")
+    ap.add_argument("--report", action="store_true",
+                    help="only print the tables of the cells found (every round's, or the --tag's)")
     ap.add_argument("--json", type=Path, default=None, metavar="PATH",
-                    help="with --report: also write the cells' records and their provenance to PATH")
+                    help="with --report: also write the cells' records, labelled by round, and their provenance to PATH")
     a = ap.parse_args(argv)
     if a.report:
-        method = METHOD + (f"_{a.tag}" if a.tag else "")
-        print(report(a.out, method))
+        methods = [METHOD + f"_{a.tag}"] if a.tag else list(ROUNDS)
+        print("\n\n".join(f"{m} ({ROUNDS.get(m, 'tuning')}):\n\n{report(a.out, m)}" for m in methods))
         if a.json is not None:
-            records = [r for r in load_results(a.out / "runs") if r.get("method") == method]
+            records = [{**r, "round": ROUNDS.get(r["method"], "tuning")}
+                       for r in load_results(a.out / "runs") if r.get("method") in methods]
             print(f"wrote {write_bench_json(a.json, 'bench/classic_online.py', records)}")
         return
     overrides = {k: json.loads(v) for k, v in (s.split("=", 1) for s in a.set)}

@@ -5,11 +5,14 @@ derives the rest from the task by rules that need no tuning:
 
 * the **update interval** (:func:`interval_for`): the time to update's ``timeout`` is the
   median number of frames the dominant representative state of the grid stays the same under
-  random actions (the task's time scale measured in the grid's cells), plus 2: a stay two
-  frames longer than the typical one is "the situation doesn't change for a specific period"
-  of section 3.3 (3 frames where the state crosses a cell every frame);
-* **optimism** (:func:`cvq.online.optimistic_q`): the table starts at the upper bound of Q from
-  the reward's bound per frame (given, or the env's finite ``reward_range``) and gamma;
+  random actions (the task's time scale measured in the grid's cells), plus a few frames (the
+  family's ``interval_extra``): a stay longer than the typical one is "the situation doesn't
+  change for a specific period" of section 3.3;
+* **optimism** (the family's ``optimism``): ``"goal"`` starts the table at the reward's bound
+  per frame (given, or the env's finite ``reward_range``), which bounds every return where the
+  goal ends the episode and every other frame costs; ``"sum"`` at
+  :func:`cvq.online.optimistic_q`, the bound of a discounted sum of such rewards; ``"none"``
+  at 0;
 * **observations** (:func:`observation_env`): (cos, sin) pairs become angles
   (:class:`cvq.wrappers.AnglesFromCosSin`) when the raw grid would pass :data:`MAX_VERTICES`
   (Acrobot-v1: 9^6; Pendulum-v1's 9^3 keeps its pairs, which resolve the top better than 9
@@ -23,22 +26,22 @@ Example::
     agent.learn(env, 100_000, **cvq.recipes.RECIPES["goal"].schedule())
 
 The families and their settings are documented in docs/agent.md ("Recipes"); they were chosen
-on seed 100 only (seeds 0-2 ran after they were frozen: docs/classic.md).
+on seeds 100-102 (docs/research/recipes.md) and frozen before seeds 0-2 ran (docs/classic.md).
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, Dict, Optional
 
 import numpy as np
 
 from cvq.agent import Agent
-from cvq.errors import argument_error
+from cvq.errors import argument_error, count
 from cvq.online import optimistic_q, reward_bound
 from cvq.space_grids import observation_grid, spaces_of
 from cvq.wrappers import AnglesFromCosSin, cos_sin_pairs
 
-__all__ = ["Recipe", "RECIPES", "agent", "interval_for", "dwell_frames", "visited_bounds", "observation_env",
+__all__ = ["Recipe", "RECIPES", "OPTIMISM", "agent", "recipe_with", "interval_for", "dwell_frames", "visited_bounds", "observation_env",
            "MAX_VERTICES"]
 
 
@@ -53,10 +56,11 @@ class Recipe:
     gamma: float
     memory_size: int
     replays: int
-    optimistic: bool
+    optimism: str
     exploration_initial_eps: float
     exploration_final_eps: float
     exploration_fraction: float
+    interval_extra: int = 2
 
     def schedule(self) -> Dict[str, float]:
         """The keyword arguments of :meth:`cvq.Agent.learn`'s exploration schedule."""
@@ -70,16 +74,25 @@ class Recipe:
 
 #: ``"goal"``: reach a goal that ends the episode, paying a cost per frame until then (sparse:
 #: random actions rarely get there; MountainCar, Acrobot, MountainCarContinuous).
-#: ``"balance"``: keep the system near an unstable point, rewarded per frame for staying
-#: (dense; CartPole, Pendulum).
+#: ``"balance"``: keep the system near an unstable point, rewarded per frame for staying, the
+#: episode ending when it falls (random actions fall within a few frames; CartPole,
+#: InvertedPendulum).
+#: ``"swingup"``: drive the system to an unstable point and hold it there, a cost per frame
+#: from the state, no terminal state (random actions visit every state in every episode, so
+#: exploring at random throughout and replaying suffices; Pendulum).
 RECIPES: Dict[str, Recipe] = {
     "goal": Recipe("goal", state_num=9, action_num=5, alpha=0.2, gamma=0.99, memory_size=100_000,
-                   replays=10, optimistic=True, exploration_initial_eps=0.1,
+                   replays=10, optimism="goal", exploration_initial_eps=0.1,
                    exploration_final_eps=0.0, exploration_fraction=0.5),
     "balance": Recipe("balance", state_num=9, action_num=5, alpha=0.2, gamma=0.99, memory_size=100_000,
-                      replays=10, optimistic=False, exploration_initial_eps=1.0,
+                      replays=10, optimism="none", exploration_initial_eps=1.0,
                       exploration_final_eps=0.0, exploration_fraction=0.5),
+    "swingup": Recipe("swingup", state_num=9, action_num=5, alpha=0.2, gamma=0.9, memory_size=100_000,
+                      replays=50, optimism="none", exploration_initial_eps=1.0,
+                      exploration_final_eps=1.0, exploration_fraction=1.0),
 }
+#: the values of :attr:`Recipe.optimism`
+OPTIMISM = ("none", "goal", "sum")
 
 
 #: the most vertices a grid of the raw observation may have before (cos, sin) pairs become angles
@@ -142,38 +155,59 @@ def visited_bounds(env: Any, frames: int = 5000, seed: int = 0):
     return low, high
 
 
-def interval_for(env: Any, state_grid: Any, frames: int = 5000, seed: int = 0) -> Dict[str, Any]:
+def interval_for(env: Any, state_grid: Any, frames: int = 5000, seed: int = 0, extra: int = 2) -> Dict[str, Any]:
     """The time to update from the task's time scale: ``{"timing": True, "timeout":
-    median stay + 2}`` (:func:`dwell_frames`, rounded; hysteresis stays the default)."""
-    return {"timing": True, "timeout": int(round(dwell_frames(env, state_grid, frames, seed))) + 2}
+    median stay + extra}`` (:func:`dwell_frames`, rounded; hysteresis stays the default)."""
+    extra = count(extra, "extra", minimum=0)
+    return {"timing": True, "timeout": int(round(dwell_frames(env, state_grid, frames, seed))) + extra}
 
 
 def agent(env: Any, family: str, *, seed: Optional[int] = None, reward_max: Optional[float] = None,
           observation_low: Any = None, observation_high: Any = None, **overrides: Any) -> Agent:
     """A :class:`cvq.Agent` on ``env`` with the recipe of ``family`` (a key of :data:`RECIPES`):
     its grid, alpha, gamma and memory, the update interval of :func:`interval_for` (measured on
-    ``env`` with ``seed``), and for an optimistic family ``initial_q`` from ``reward_max`` (or
-    the env's finite ``reward_range``). ``overrides`` go to :class:`cvq.Agent` unchanged.
+    ``env`` with ``seed``), and ``initial_q`` from the family's ``optimism`` and ``reward_max``
+    (or the env's finite ``reward_range``). An override named like a :class:`Recipe` field
+    replaces the family's value before anything is derived from it (``state_num=15`` measures
+    the interval on the 15-point grid); the schedule's fields are :meth:`Recipe.schedule`'s, so
+    they do not reach :class:`cvq.Agent`. Every other override goes to :class:`cvq.Agent`
+    unchanged.
 
     Raises:
-        ArgumentError: an unknown ``family``, or an optimistic family without a reward bound.
+        ArgumentError: an unknown ``family`` or ``optimism``, or an optimistic family without a
+            reward bound.
     """
     if family not in RECIPES:
         raise argument_error("family", f"must be one of {sorted(RECIPES)}, got {family!r}")
-    r = RECIPES[family]
+    r = recipe_with(RECIPES[family], overrides)
     obs_space, act_space = spaces_of(env, None)
     probe = observation_grid(obs_space, observation_low, observation_high, r.state_num, "multilinear")
     kw: Dict[str, Any] = dict(state_num=r.state_num, alpha=r.alpha, gamma=r.gamma, seed=seed,
                               memory_size=r.memory_size, replays=r.replays,
                               observation_low=observation_low, observation_high=observation_high)
-    kw.update(interval_for(env, probe, seed=0 if seed is None else seed))
+    kw.update(interval_for(env, probe, seed=0 if seed is None else seed, extra=r.interval_extra))
     if hasattr(act_space, "high"):
         kw["action_num"] = r.action_num
-    if r.optimistic:
+    if r.optimism != "none":
         bound = reward_max if reward_max is not None else reward_bound(env)
         if bound is None:
             raise argument_error("reward_max", f"the {family!r} recipe starts optimistic: give the reward's "
                                                "upper bound per frame (the env declares no finite reward_range)")
-        kw["initial_q"] = optimistic_q(bound, r.gamma, kw.get("timeout", 1))
+        # "goal": the goal ends the episode and every other frame costs, so its reward bounds every return
+        kw["initial_q"] = float(bound) if r.optimism == "goal" else optimistic_q(bound, r.gamma, kw.get("timeout", 1))
     kw.update(overrides)
     return Agent(obs_space, act_space, **kw)
+
+
+def recipe_with(recipe: Recipe, overrides: Dict[str, Any]) -> Recipe:
+    """``recipe`` with the overrides named like its fields (taken out of ``overrides``, which
+    keeps the rest for :class:`cvq.Agent`).
+
+    Raises:
+        ArgumentError: an ``optimism`` not in :data:`OPTIMISM`.
+    """
+    names = {f.name for f in fields(Recipe)} - {"family"}
+    r = replace(recipe, **{k: overrides.pop(k) for k in list(overrides) if k in names})
+    if r.optimism not in OPTIMISM:
+        raise argument_error("optimism", f"must be one of {list(OPTIMISM)}, got {r.optimism!r}")
+    return r
