@@ -37,6 +37,7 @@ import gymnasium as gym
 
 import cvq
 from cvq import recipes
+from cvq.paper.provenance import git_commit
 from cvq.wrappers import AnglesFromCosSin
 
 from _common import eval_episodes, load_results, write_bench_json, write_result
@@ -48,7 +49,8 @@ CHECKPOINTS = (5_000, 10_000, 25_000, 50_000, 75_000, 100_000)
 METHOD = "cvq_recipe2"
 #: each round's method and label: the reports keep every round's records, labelled
 ROUNDS = {"cvq_recipe": "round 1, frozen in 5680948 (tuned on seed 100)",
-          METHOD: "round 2, frozen in FREEZE (tuned on seeds 100-102, docs/research/recipes.md)"}
+          METHOD: "round 2, frozen in the commit of the records' source_commit (tuned on seeds 100-102, "
+                  "docs/research/recipes.md)"}
 #: each task's family and the upper bound of its reward per frame, read from the task's
 #: documentation (gymnasium 1.x envs declare no reward_range)
 FAMILY = {
@@ -213,7 +215,8 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
             t0 = time.perf_counter()
             rec = {"task": task_id, "method": method, "seed": seed, "frames": checkpoints[-1],
                    "source": f"cvq.recipes {FAMILY[task_id][0]!r}, online Agent.learn with memory",
-                   "cvq_version": cvq.__version__, "loadavg_start": list(os.getloadavg())}
+                   "cvq_version": cvq.__version__, "loadavg_start": list(os.getloadavg()),
+                   "source_commit": git_commit()}
             rec.update(run_cell(task, seed, checkpoints, overrides))
             rec["cell_s"] = time.perf_counter() - t0
             write_result(path, rec)

@@ -41,10 +41,26 @@ def test_recipe_field_overrides_shape_what_is_derived():
                          exploration_initial_eps=0.5)  # a schedule field: the recipe's, not Agent's
     assert fine.state_num == [15, 15] and coarse.state_num == [9, 9]
     grid = cvq.Grid(env.observation_space.low, env.observation_space.high, [15, 15])
-    assert fine.timeout == int(round(recipes.dwell_frames(env, grid, seed=100)))  # measured on 15 points
-    assert fine.timeout < coarse.timeout  # smaller cells, shorter stays, and no extra frames
+    stay = int(round(recipes.dwell_frames(env, grid, seed=100)))  # measured on 15 points
+    assert fine.timeout == max(stay, recipes.RECIPES["goal"].interval_min)
+    assert fine.timeout < coarse.timeout  # smaller cells, shorter stays
     kept = {"state_num": 15, "alpha": 0.5, "hysteresis": 0.02}
     r = recipes.recipe_with(recipes.RECIPES["goal"], kept)
     assert (r.state_num, r.alpha, kept) == (15, 0.5, {"hysteresis": 0.02})
     with pytest.raises(cvq.ArgumentError, match="^extra"):
         recipes.interval_for(env, grid, 100, 0, extra=-1)
+
+
+def test_goal_interval_is_the_median_stay_at_least_three_frames():
+    r = recipes.RECIPES["goal"]
+    car = gym.make("MountainCar-v0")  # long stays: the median itself
+    grid = cvq.Grid(car.observation_space.low, car.observation_space.high, [r.state_num] * 2)
+    stay = int(round(recipes.dwell_frames(car, grid, seed=101)))
+    assert stay > r.interval_min
+    assert recipes.agent(car, "goal", seed=101, reward_max=-1.0).timeout == stay
+    acro = recipes.observation_env(gym.make("Acrobot-v1"))  # a cell every frame: the minimum
+    assert recipes.agent(acro, "goal", seed=101, reward_max=0.0).timeout == r.interval_min == 3
+    assert recipes.interval_for(acro, cvq.Grid(acro.observation_space.low, acro.observation_space.high,
+                                               [r.state_num] * 4), 500, 101, extra=0, minimum=1)["timeout"] == 1
+    with pytest.raises(cvq.ArgumentError, match="^minimum"):
+        recipes.interval_for(car, grid, 100, 0, minimum=0)

@@ -5,9 +5,10 @@ derives the rest from the task by rules that need no tuning:
 
 * the **update interval** (:func:`interval_for`): the time to update's ``timeout`` is the
   median number of frames the dominant representative state of the grid stays the same under
-  random actions (the task's time scale measured in the grid's cells), plus a few frames (the
-  family's ``interval_extra``): a stay longer than the typical one is "the situation doesn't
-  change for a specific period" of section 3.3;
+  random actions (the task's time scale measured in the grid's cells), plus the family's
+  ``interval_extra`` frames and at least its ``interval_min``: a stay longer than the typical
+  one is "the situation doesn't change for a specific period" of section 3.3 (``"goal"``: the
+  median stay, at least 3 frames; ``"balance"`` and ``"swingup"``: the median stay + 2);
 * **optimism** (the family's ``optimism``): ``"goal"`` starts the table at the reward's bound
   per frame (given, or the env's finite ``reward_range``), which bounds every return where the
   goal ends the episode and every other frame costs; ``"sum"`` at
@@ -61,6 +62,7 @@ class Recipe:
     exploration_final_eps: float
     exploration_fraction: float
     interval_extra: int = 2
+    interval_min: int = 1
 
     def schedule(self) -> Dict[str, float]:
         """The keyword arguments of :meth:`cvq.Agent.learn`'s exploration schedule."""
@@ -83,7 +85,7 @@ class Recipe:
 RECIPES: Dict[str, Recipe] = {
     "goal": Recipe("goal", state_num=9, action_num=5, alpha=0.2, gamma=0.99, memory_size=100_000,
                    replays=10, optimism="goal", exploration_initial_eps=0.1,
-                   exploration_final_eps=0.0, exploration_fraction=0.5),
+                   exploration_final_eps=0.0, exploration_fraction=0.5, interval_extra=0, interval_min=3),
     "balance": Recipe("balance", state_num=9, action_num=5, alpha=0.2, gamma=0.99, memory_size=100_000,
                       replays=10, optimism="none", exploration_initial_eps=1.0,
                       exploration_final_eps=0.0, exploration_fraction=0.5),
@@ -155,11 +157,13 @@ def visited_bounds(env: Any, frames: int = 5000, seed: int = 0):
     return low, high
 
 
-def interval_for(env: Any, state_grid: Any, frames: int = 5000, seed: int = 0, extra: int = 2) -> Dict[str, Any]:
+def interval_for(env: Any, state_grid: Any, frames: int = 5000, seed: int = 0, extra: int = 2,
+                 minimum: int = 1) -> Dict[str, Any]:
     """The time to update from the task's time scale: ``{"timing": True, "timeout":
-    median stay + extra}`` (:func:`dwell_frames`, rounded; hysteresis stays the default)."""
-    extra = count(extra, "extra", minimum=0)
-    return {"timing": True, "timeout": int(round(dwell_frames(env, state_grid, frames, seed))) + extra}
+    max(median stay + extra, minimum)}`` (:func:`dwell_frames`, rounded; hysteresis stays the
+    default)."""
+    extra, minimum = count(extra, "extra", minimum=0), count(minimum, "minimum", minimum=1)
+    return {"timing": True, "timeout": max(int(round(dwell_frames(env, state_grid, frames, seed))) + extra, minimum)}
 
 
 def agent(env: Any, family: str, *, seed: Optional[int] = None, reward_max: Optional[float] = None,
@@ -185,7 +189,8 @@ def agent(env: Any, family: str, *, seed: Optional[int] = None, reward_max: Opti
     kw: Dict[str, Any] = dict(state_num=r.state_num, alpha=r.alpha, gamma=r.gamma, seed=seed,
                               memory_size=r.memory_size, replays=r.replays,
                               observation_low=observation_low, observation_high=observation_high)
-    kw.update(interval_for(env, probe, seed=0 if seed is None else seed, extra=r.interval_extra))
+    kw.update(interval_for(env, probe, seed=0 if seed is None else seed, extra=r.interval_extra,
+                           minimum=r.interval_min))
     if hasattr(act_space, "high"):
         kw["action_num"] = r.action_num
     if r.optimism != "none":
