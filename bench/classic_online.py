@@ -179,6 +179,45 @@ def report(out: Path, method: str = METHOD) -> str:
     return "\n".join(rows)
 
 
+def against_tiles(out: Path, method: str = METHOD) -> str:
+    """``method`` beside tile coding's records (``tiles`` under ``<out>/runs/``) per task:
+    seeds at the threshold, frames to it (per seed), and the learning CPU time per 100k
+    frames (tile coding's from its 100k runs; ``n/a`` where it has none)."""
+    import numpy as np
+
+    rows = ["| task (threshold) | cvq: reached | cvq: frames to threshold per seed | tiles: reached "
+            "| tiles: frames to threshold per seed | cvq learning CPU s / 100k | tiles learning CPU s / 100k |",
+            "|---|---|---|---|---|---|---|"]
+
+    def per_seed(recs: List[Dict[str, Any]], threshold: float) -> List[Optional[int]]:
+        hits = []
+        for rec in recs:
+            curve = rec.get("curve") or [[rec["frames"], rec["metrics"]["mean_return"]]]
+            hits.append(next((f for f, r in curve if r >= threshold), None))
+        return hits
+
+    def fmt(hits: List[Optional[int]], seeds: List[int]) -> str:
+        return ", ".join(f"{'-' if h is None else f'{h // 1000}k'} (seed {k})" for h, k in zip(hits, seeds)) or "n/a"
+
+    for task in TASKS.values():
+        mine = [json.loads(p.read_text()) for p in sorted((out / "runs").glob(f"{task.slug}__{method}__seed*.json"))]
+        if not mine:
+            continue
+        tiles = [json.loads(p.read_text()) for p in sorted((out / "runs").glob(f"{task.slug}__tiles__seed*.json"))]
+        full = {r["seed"]: r for r in tiles if r.get("checkpoint_of") is None}  # a run's own record, not a checkpoint
+        tiles = sorted(full.values(), key=lambda r: r["seed"])
+        h_mine, h_tiles = per_seed(mine, task.threshold), per_seed(tiles, task.threshold)
+        cpu_tiles = [r["learning_cpu_s"] for r in tiles if r["frames"] == 100_000 and "learning_cpu_s" in r]
+        budgets = ", ".join(f"{r['frames'] // 1000}k" for r in tiles) or "-"
+        cpu_t = f"{np.mean(cpu_tiles):.1f}" if cpu_tiles else "n/a"
+        cpu_m = np.mean([r["learning_cpu_s"] for r in mine])
+        rows.append(f"| {task.env_id} ({task.threshold:g}) | {sum(h is not None for h in h_mine)}/{len(mine)} "
+                    f"| {fmt(h_mine, [r['seed'] for r in mine])} "
+                    f"| {sum(h is not None for h in h_tiles)}/{len(tiles)} (budget {budgets}) "
+                    f"| {fmt(h_tiles, [r['seed'] for r in tiles])} | {cpu_m:.1f} | {cpu_t} |")
+    return "\n".join(rows)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("runs/classic"))
@@ -197,6 +236,7 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
     if a.report:
         methods = [METHOD + f"_{a.tag}"] if a.tag else list(ROUNDS)
         print("\n\n".join(f"{m} ({ROUNDS.get(m, 'tuning')}):\n\n{report(a.out, m)}" for m in methods))
+        print(f"\n{methods[-1]} beside tile coding:\n\n{against_tiles(a.out, methods[-1])}")
         if a.json is not None:
             records = [{**r, "round": ROUNDS.get(r["method"], "tuning")}
                        for r in load_results(a.out / "runs") if r.get("method") in methods]
