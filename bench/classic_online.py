@@ -2,8 +2,9 @@
 
     PYTHONPATH=python:bench nice -n 19 python bench/classic_online.py --out runs/classic \\
         --seeds 0,1,2                        # the frozen recipe; cells under <out>/runs/
-    python bench/classic_online.py --out runs/online_tune --seeds 100,101 \\
-        --tasks Pendulum-v1 --set replays=20 # tuning: seeds 100 and up only
+    python bench/classic_online.py --out runs/recipe2_tune --seeds 100,101,102 \\
+        --tasks Pendulum-v1 --set interval_extra=4 --tag s2   # tuning: seeds 100 and up only
+    python bench/classic_online.py --out runs/classic --report --json docs/classic_online.json
 
 One cell is (task, seed): ``cvq.recipes.agent`` on the task's env (Acrobot-v1 through
 ``cvq.wrappers.AnglesFromCosSin``; CartPole-v1 with ``classic.cartpole_bounds``), learning
@@ -13,7 +14,10 @@ greedy episodes on the reset seeds 10000-10019). The exploration schedule is the
 the whole budget: each chunk gets the linear piece of it that falls in the chunk (so the
 schedule's end, ``exploration_fraction`` of the budget, must be a checkpoint).
 
-The record (``<out>/runs/<task>__cvq_recipe__seed<k>__<frames>.json``) has the fields of
+``--set KEY=VALUE`` overrides a field of the family's :class:`cvq.recipes.Recipe` (the grid,
+the schedule, ``interval_extra``, ...) or passes an :class:`cvq.Agent` argument.
+
+The record (``<out>/runs/<task>__cvq_recipe2__seed<k>__<frames>.json``) has the fields of
 ``classic.py``'s records and ``curve``: ``[[frames, mean_return], ...]``, with
 ``frames_to_threshold`` (the first checkpoint at or above the task's threshold, or None),
 ``learning_s`` (wall time of the learn calls less the env's), ``learning_cpu_s`` (process CPU
@@ -33,18 +37,25 @@ import gymnasium as gym
 
 import cvq
 from cvq import recipes
+from cvq.paper.provenance import git_commit
 from cvq.wrappers import AnglesFromCosSin
 
 from _common import eval_episodes, load_results, write_bench_json, write_result
 from classic import TASKS, Task
 
 CHECKPOINTS = (5_000, 10_000, 25_000, 50_000, 75_000, 100_000)
-METHOD = "cvq_recipe"
+#: the records' method: the second round of recipes (``cvq_recipe`` was the first round's,
+#: frozen in commit 5680948; its records are kept in docs/classic_online.json)
+METHOD = "cvq_recipe2"
+#: each round's method and label: the reports keep every round's records, labelled
+ROUNDS = {"cvq_recipe": "round 1, frozen in 5680948 (tuned on seed 100)",
+          METHOD: "round 2, frozen in the commit of the records' source_commit (tuned on seeds 100-102, "
+                  "docs/research/recipes.md)"}
 #: each task's family and the upper bound of its reward per frame, read from the task's
 #: documentation (gymnasium 1.x envs declare no reward_range)
 FAMILY = {
     "CartPole-v1": ("balance", 1.0),
-    "Pendulum-v1": ("balance", 0.0),
+    "Pendulum-v1": ("swingup", 0.0),
     "MountainCar-v0": ("goal", -1.0),
     "Acrobot-v1": ("goal", 0.0),
     "MountainCarContinuous-v0": ("goal", 100.0),
@@ -109,8 +120,8 @@ def run_cell(task: Task, seed: int, checkpoints: Sequence[int] = CHECKPOINTS,
     """Learn ``task`` online on ``seed`` up to each checkpoint; the record with its curve."""
     family, reward_max = FAMILY[task.env_id]
     overrides = dict(overrides or {})
-    recipe = recipes.RECIPES[family]
-    sched = {**recipe.schedule(), **{k: float(overrides.pop(k)) for k in list(overrides) if k in recipe.schedule()}}
+    recipe = recipes.recipe_with(recipes.RECIPES[family], dict(overrides))
+    sched = recipe.schedule()
     env = CpuTimedEnv(make_env(task))
     bounds = task.bounds(env) if task.bounds is not None else (None, None)
     agent = recipes.agent(env, family, seed=seed, reward_max=reward_max, observation_low=bounds[0],
@@ -134,7 +145,7 @@ def run_cell(task: Task, seed: int, checkpoints: Sequence[int] = CHECKPOINTS,
     reached = [f for f, r in curve if r >= task.threshold]
     settings = {**recipe.as_dict(), **sched, **overrides, "reward_max": reward_max, "timing": agent.timing,
                 "timeout": agent.timeout, "hysteresis": agent.hysteresis, "initial_q": float(agent.q.max()) if
-                recipe.optimistic else None, "observation": type(env.env).__name__ if isinstance(env.env, AnglesFromCosSin) else "raw"}
+                recipe.optimism != "none" else None, "observation": type(env.env).__name__ if isinstance(env.env, AnglesFromCosSin) else "raw"}
     return {"experience_s": env.wall_s, "learning_s": wall - env.wall_s, "learning_cpu_s": cpu - env.cpu_s,
             "experience_cpu_s": env.cpu_s, "eval_s": eval_s, "frames_learned": done, "metrics": returns,
             "curve": curve, "frames_to_threshold": reached[0] if reached else None,
@@ -168,6 +179,45 @@ def report(out: Path, method: str = METHOD) -> str:
     return "\n".join(rows)
 
 
+def against_tiles(out: Path, method: str = METHOD) -> str:
+    """``method`` beside tile coding's records (``tiles`` under ``<out>/runs/``) per task:
+    seeds at the threshold, frames to it (per seed), and the learning CPU time per 100k
+    frames (tile coding's from its 100k runs; ``n/a`` where it has none)."""
+    import numpy as np
+
+    rows = ["| task (threshold) | cvq: reached | cvq: frames to threshold per seed | tiles: reached "
+            "| tiles: frames to threshold per seed | cvq learning CPU s / 100k | tiles learning CPU s / 100k |",
+            "|---|---|---|---|---|---|---|"]
+
+    def per_seed(recs: List[Dict[str, Any]], threshold: float) -> List[Optional[int]]:
+        hits = []
+        for rec in recs:
+            curve = rec.get("curve") or [[rec["frames"], rec["metrics"]["mean_return"]]]
+            hits.append(next((f for f, r in curve if r >= threshold), None))
+        return hits
+
+    def fmt(hits: List[Optional[int]], seeds: List[int]) -> str:
+        return ", ".join(f"{'-' if h is None else f'{h // 1000}k'} (seed {k})" for h, k in zip(hits, seeds)) or "n/a"
+
+    for task in TASKS.values():
+        mine = [json.loads(p.read_text()) for p in sorted((out / "runs").glob(f"{task.slug}__{method}__seed*.json"))]
+        if not mine:
+            continue
+        tiles = [json.loads(p.read_text()) for p in sorted((out / "runs").glob(f"{task.slug}__tiles__seed*.json"))]
+        full = {r["seed"]: r for r in tiles if r.get("checkpoint_of") is None}  # a run's own record, not a checkpoint
+        tiles = sorted(full.values(), key=lambda r: r["seed"])
+        h_mine, h_tiles = per_seed(mine, task.threshold), per_seed(tiles, task.threshold)
+        cpu_tiles = [r["learning_cpu_s"] for r in tiles if r["frames"] == 100_000 and "learning_cpu_s" in r]
+        budgets = ", ".join(f"{r['frames'] // 1000}k" for r in tiles) or "-"
+        cpu_t = f"{np.mean(cpu_tiles):.1f}" if cpu_tiles else "n/a"
+        cpu_m = np.mean([r["learning_cpu_s"] for r in mine])
+        rows.append(f"| {task.env_id} ({task.threshold:g}) | {sum(h is not None for h in h_mine)}/{len(mine)} "
+                    f"| {fmt(h_mine, [r['seed'] for r in mine])} "
+                    f"| {sum(h is not None for h in h_tiles)}/{len(tiles)} (budget {budgets}) "
+                    f"| {fmt(h_tiles, [r['seed'] for r in tiles])} | {cpu_m:.1f} | {cpu_t} |")
+    return "\n".join(rows)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("runs/classic"))
@@ -178,15 +228,18 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
                     help="override a recipe setting (tuning only; a JSON value)")
     ap.add_argument("--tag", default="", help="suffix of the method name in the records (tuning)")
     ap.add_argument("--no-resume", action="store_true")
-    ap.add_argument("--report", action="store_true", help="only print the table of the cells found")
+    ap.add_argument("--report", action="store_true",
+                    help="only print the tables of the cells found (every round's, or the --tag's)")
     ap.add_argument("--json", type=Path, default=None, metavar="PATH",
-                    help="with --report: also write the cells' records and their provenance to PATH")
+                    help="with --report: also write the cells' records, labelled by round, and their provenance to PATH")
     a = ap.parse_args(argv)
     if a.report:
-        method = METHOD + (f"_{a.tag}" if a.tag else "")
-        print(report(a.out, method))
+        methods = [METHOD + f"_{a.tag}"] if a.tag else list(ROUNDS)
+        print("\n\n".join(f"{m} ({ROUNDS.get(m, 'tuning')}):\n\n{report(a.out, m)}" for m in methods))
+        print(f"\n{methods[-1]} beside tile coding:\n\n{against_tiles(a.out, methods[-1])}")
         if a.json is not None:
-            records = [r for r in load_results(a.out / "runs") if r.get("method") == method]
+            records = [{**r, "round": ROUNDS.get(r["method"], "tuning")}
+                       for r in load_results(a.out / "runs") if r.get("method") in methods]
             print(f"wrote {write_bench_json(a.json, 'bench/classic_online.py', records)}")
         return
     overrides = {k: json.loads(v) for k, v in (s.split("=", 1) for s in a.set)}
@@ -202,7 +255,8 @@ def main(argv: Optional[Sequence[str]] = None) -> None:
             t0 = time.perf_counter()
             rec = {"task": task_id, "method": method, "seed": seed, "frames": checkpoints[-1],
                    "source": f"cvq.recipes {FAMILY[task_id][0]!r}, online Agent.learn with memory",
-                   "cvq_version": cvq.__version__, "loadavg_start": list(os.getloadavg())}
+                   "cvq_version": cvq.__version__, "loadavg_start": list(os.getloadavg()),
+                   "source_commit": git_commit()}
             rec.update(run_cell(task, seed, checkpoints, overrides))
             rec["cell_s"] = time.perf_counter() - t0
             write_result(path, rec)
