@@ -166,19 +166,41 @@ mod tests {
         ]
     }
 
-    /// The pixel centres inside the projected quadrilateral (the image of a planar convex
-    /// polygon is convex while it lies in front of the camera): count, centroid, x extent.
+    /// Sub-pixel samples per pixel side of `sample`: pixel centres alone put a horizontal
+    /// edge up to half a pixel from where it is, which moves the counted centroid by as much.
+    const SUB: usize = 4;
+
+    /// The sample points (SUB x SUB per pixel) inside the projected quadrilateral (the image of
+    /// a planar convex polygon is convex while it lies in front of the camera): their count in
+    /// pixels, their centroid and the x extent of the samples' cells.
     fn sample(c: &Camera, corners: &[Point3<f64>]) -> (f64, Point2<f64>, f64) {
         let q: Vec<Point2<f64>> = corners.iter().map(|p| c.project_point(p)).collect();
         let sign = {
             let (a, b, d) = (q[0], q[1], q[2]);
             ((b - a).perp(&(d - b))).signum()
         };
+        let step = 1.0 / SUB as f64;
         let (mut n, mut su, mut sv, mut lo, mut hi) =
             (0.0, 0.0, 0.0, f64::INFINITY, f64::NEG_INFINITY);
-        for i in 0..c.height() {
-            for j in 0..c.width() {
-                let p = Point2::new(j as f64 + 0.5, i as f64 + 0.5);
+        // only the samples of the quadrilateral's bounding box (within the image) can be inside
+        let range = |lo: f64, hi: f64, size: usize| {
+            let clamp = |v: f64| (v * SUB as f64).clamp(0.0, (size * SUB) as f64) as usize;
+            clamp(lo.floor())..clamp(hi.ceil())
+        };
+        let (xs, ys) = (q.iter().map(|p| p.x), q.iter().map(|p| p.y));
+        let rows = range(
+            ys.clone().fold(f64::INFINITY, f64::min),
+            ys.fold(f64::NEG_INFINITY, f64::max),
+            c.height(),
+        );
+        let cols = range(
+            xs.clone().fold(f64::INFINITY, f64::min),
+            xs.fold(f64::NEG_INFINITY, f64::max),
+            c.width(),
+        );
+        for i in rows {
+            for j in cols.clone() {
+                let p = Point2::new((j as f64 + 0.5) * step, (i as f64 + 0.5) * step);
                 let inside = (0..q.len()).all(|k| {
                     let (a, b) = (q[k], q[(k + 1) % q.len()]);
                     sign * (b - a).perp(&(p - a)) >= 0.0
@@ -187,12 +209,12 @@ mod tests {
                     n += 1.0;
                     su += p.x;
                     sv += p.y;
-                    lo = lo.min(j as f64);
-                    hi = hi.max(j as f64 + 1.0);
+                    lo = lo.min(j as f64 * step);
+                    hi = hi.max((j + 1) as f64 * step);
                 }
             }
         }
-        (n, Point2::new(su / n, sv / n), hi - lo)
+        (n * step * step, Point2::new(su / n, sv / n), hi - lo)
     }
 
     #[test]
@@ -257,6 +279,21 @@ mod tests {
         assert!((a.centroid - b.centroid).norm() < 1e-9 && close(a.area, b.area, 1e-6));
     }
 
+    #[test]
+    fn edges_between_pixel_rows_do_not_move_the_counted_centroid() {
+        // both horizontal edges lie just above a row of pixel centres (9.56 and 57.57): counting
+        // the centres alone put the centroid 0.45 px low
+        let c = cam();
+        let corners = panel(
+            2.2966704705249374,
+            0.47139062130999254,
+            0.47773193220540816,
+            0.5,
+        );
+        let (_, centroid, _) = sample(&c, &corners);
+        assert!((c.project_polygon(&corners).centroid - centroid).norm() <= 0.25);
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(32))]
 
@@ -272,7 +309,8 @@ mod tests {
             prop_assert!(img.visible);
             // pixel counting of a polygon with a perimeter P errs by about P / 2 pixels
             prop_assert!((img.area - n).abs() <= 0.05 * n + 20.0);
-            prop_assert!((img.centroid - centroid).norm() <= 0.5);
+            // the samples put each edge within half a sample spacing of where it is
+            prop_assert!((img.centroid - centroid).norm() <= 0.25);
             // counting whole columns errs by less than 1 px; the extreme corners lie up to a
             // row from the nearest sampled row, where a slanted side has moved by its slope
             let q: Vec<Point2<f64>> = corners.iter().map(|p| c.project_point(p)).collect();
